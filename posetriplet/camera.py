@@ -1,0 +1,178 @@
+"""Pinhole cameras: world <-> camera frames, projection, normalisation, random sampling.
+
+Conventions (used everywhere in the project):
+
+- World frame: metres, **Z up**, the ground is ``z = 0`` where known.
+- Camera frame: metres, x right, y down, z forward (OpenCV / VideoPose3D).
+- Extrinsics map world to camera: ``X_cam = X_world @ R.T + t``; the camera centre is
+  ``-R.T @ t``.
+- Intrinsics are ``(fx, fy, cx, cy)`` in pixels; ``image_size`` is ``(width, height)``.
+  Lens distortion is not modelled (VideoPose3D's Human3.6M distortion terms are tiny and
+  are dropped on import).
+
+All functions broadcast over leading axes, so one call handles a whole sequence or batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Human3.6M-like defaults: 1000x1000 images, about 1145 px focal length.
+DEFAULT_IMAGE_SIZE = (1000, 1000)
+DEFAULT_FOCAL = 1145.0
+
+
+@dataclass(frozen=True)
+class Camera:
+    """One pinhole camera.
+
+    Attributes:
+        intrinsics: ``(fx, fy, cx, cy)`` in pixels.
+        image_size: ``(width, height)`` in pixels.
+        rotation: ``(3, 3)`` world-to-camera rotation ``R``.
+        translation: ``(3,)`` world-to-camera translation ``t`` in metres.
+    """
+
+    intrinsics: np.ndarray
+    image_size: np.ndarray
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def center(self) -> np.ndarray:
+        """Camera centre in world coordinates."""
+        return -self.rotation.T @ self.translation
+
+    def world_to_camera(self, points: np.ndarray) -> np.ndarray:
+        return world_to_camera(points, self.rotation, self.translation)
+
+    def camera_to_world(self, points: np.ndarray) -> np.ndarray:
+        return camera_to_world(points, self.rotation, self.translation)
+
+    def project(points_camera: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Camera-frame points ``(..., 3)`` -> pixels ``(..., 2)`` by the pinhole model.
+
+    ``intrinsics`` ``(..., 4)`` = ``(fx, fy, cx, cy)`` broadcasts against the points'
+    leading axes: ``(4,)`` for one camera, ``(N, 1, 1, 4)`` for N cameras over
+    ``(N, T, J, 3)``. Depths are clamped to 1 micrometre so a point behind the camera
+    never divides by zero (callers that care check depth first).
+    """
+    intrinsics = np.asarray(intrinsics)
+    z = np.maximum(points_camera[..., 2:3], 1e-6)
+    return points_camera[..., :2] / z * intrinsics[..., :2] + intrinsics[..., 2:]
+
+
+def pixels_to_normalized(pixels: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Pixels -> normalised image coordinates ``((u - cx) / fx, (v - cy) / fy)``.
+
+    These are the camera-frame ray slopes ``x/z, y/z``: independent of the image size
+    and focal length, which is what lets an estimator trained on virtual cameras run on
+    any real camera with known (or default) intrinsics.
+    """
+    intrinsics = np.asarray(intrinsics, dtype=np.float64)
+    return (pixels - intrinsics[..., 2:]) / intrinsics[..., :2]
+
+
+def normalized_to_pixels(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`pixels_to_normalized`."""
+    intrinsics = np.asarray(intrinsics, dtype=np.float64)
+    return points * intrinsics[..., :2] + intrinsics[..., 2:]
+
+
+def normalize_screen_coordinates(pixels: np.ndarray, width: float, height: float) -> np.ndarray:
+    """VideoPose3D's normalisation: map ``[0, w]`` to ``[-1, 1]``, keeping the aspect ratio."""
+    return pixels / width * 2.0 - np.array([1.0, height / width])
+
+
+def image_coordinates(normalized: np.ndarray, width: float, height: float) -> np.ndarray:
+    """Inverse of :func:`normalize_screen_coordinates`."""
+    return (normalized + np.array([1.0, height / width])) * width / 2.0
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Extrinsics ``(R, t)`` of a camera at ``eye`` looking at ``target`` (world Z up).
+
+    ``roll`` (radians) turns the image about the optical axis.
+    """
+    forward = np.asarray(target, float) - np.asarray(eye, float)
+    forward /= np.linalg.norm(forward)
+    up = np.array([0.0, 0.0, 1.0])
+    right = np.cross(forward, up)
+    if np.linalg.norm(right) < 1e-6:  # looking straight up or down
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rotation = np.stack([right, down, forward])
+    if roll:
+        c, s = np.cos(roll), np.sin(roll)
+        rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ rotation
+    translation = -rotation @ np.asarray(eye, float)
+    return rotation, translation
+
+
+@dataclass(frozen=True)
+class CameraSamplerConfig:
+    """Ranges of the seeded random camera sampler (defaults: Human3.6M-like cameras).
+
+    Each ``(low, high)`` pair is sampled uniformly.
+    """
+
+    distance: tuple[float, float] = (4.0, 6.5)
+    """Horizontal distance from the subject's mean root position, metres."""
+    height: tuple[float, float] = (0.8, 2.2)
+    """Camera height above the ground, metres."""
+    target_height: tuple[float, float] = (0.7, 1.1)
+    """Height of the point the camera looks at, metres (sets the pitch with ``height``)."""
+    pitch_jitter_deg: tuple[float, float] = (-5.0, 5.0)
+    """Extra pitch added to the look-at direction, degrees."""
+    yaw_deg: tuple[float, float] = (0.0, 360.0)
+    """Azimuth of the camera around the subject, degrees."""
+    roll_deg: tuple[float, float] = (-3.0, 3.0)
+    """Roll about the optical axis, degrees."""
+    focal: tuple[float, float] = (1000.0, 1300.0)
+    """Focal length in pixels (for ``image_size``)."""
+    image_size: tuple[int, int] = DEFAULT_IMAGE_SIZE
+    """``(width, height)`` in pixels; the principal point is the image centre."""
+    min_depth: float = 1.0
+    """Minimum camera-frame depth of any joint; closer samples are redrawn."""
+
+
+class CameraSampler:
+    """Seeded random cameras around a subject.
+
+    >>> sampler = CameraSampler(CameraSamplerConfig(), seed=0)
+    >>> camera = sampler.sample(joints_world)   # (T, 17, 3) -> Camera
+    """
+
+    def __init__(self, config: CameraSamplerConfig | None = None, seed: int | np.random.Generator = 0):
+        self.config = config or CameraSamplerConfig()
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+    def sample(self, joints_world: np.ndarray, max_tries: int = 20) -> Camera:
+        """A camera that sees every joint of ``joints_world`` ``(T, J, 3)`` in front of it."""
+        cfg, rng = self.config, self.rng
+        joints_world = np.asarray(joints_world, dtype=np.float64)
+        centre = joints_world[:, 0, :2].mean(axis=0)
+        for _ in range(max_tries):
+            yaw = np.deg2rad(rng.uniform(*cfg.yaw_deg))
+            distance = rng.uniform(*cfg.distance)
+            eye = np.array([centre[0] + distance * np.cos(yaw), centre[1] + distance * np.sin(yaw),
+                            rng.uniform(*cfg.height)])
+            target = np.array([centre[0], centre[1], rng.uniform(*cfg.target_height)])
+            pitch = np.deg2rad(rng.uniform(*cfg.pitch_jitter_deg))
+            target[2] += np.tan(pitch) * distance
+            rotation, translation = look_at(eye, target, np.deg2rad(rng.uniform(*cfg.roll_deg)))
+            focal = rng.uniform(*cfg.focal)
+            camera = Camera(
+                intrinsics=np.array([focal, focal, cfg.image_size[0] / 2, cfg.image_size[1] / 2]),
+                image_size=np.array(cfg.image_size, dtype=np.float64),
+                rotation=rotation,
+                translation=translation,
+            )
+            if camera.world_to_camera(joints_world)[..., 2].min() >= cfg.min_depth:
+                return camera
+        raise ValueError(
+            f"no camera keeps every joint {cfg.min_depth} m in front of it after {max_tries} tries; "
+            "the motion travels further than the sampler's distance range")
