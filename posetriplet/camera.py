@@ -51,7 +51,33 @@ class Camera:
     def camera_to_world(self, points: np.ndarray) -> np.ndarray:
         return camera_to_world(points, self.rotation, self.translation)
 
-    def project(points_camera: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    def project(self, points_world: np.ndarray) -> np.ndarray:
+        """World points ``(..., 3)`` -> pixels ``(..., 2)``."""
+        return project(self.world_to_camera(points_world), self.intrinsics)
+
+
+def default_intrinsics(image_size=DEFAULT_IMAGE_SIZE, focal: float | None = None) -> np.ndarray:
+    """Intrinsics for an image with unknown calibration.
+
+    The principal point is the image centre; the focal length defaults to
+    ``DEFAULT_FOCAL * width / 1000`` (Human3.6M's field of view, about 47 degrees).
+    """
+    w, h = float(image_size[0]), float(image_size[1])
+    f = DEFAULT_FOCAL * w / 1000.0 if focal is None else float(focal)
+    return np.array([f, f, w / 2.0, h / 2.0])
+
+
+def world_to_camera(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """``X_cam = X_world @ R.T + t``; ``rotation`` ``(..., 3, 3)`` broadcasts over points' leading axes."""
+    return np.einsum("...ij,...j->...i", rotation, points) + translation
+
+
+def camera_to_world(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`world_to_camera`."""
+    return np.einsum("...ji,...j->...i", rotation, points - translation)
+
+
+def project(points_camera: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     """Camera-frame points ``(..., 3)`` -> pixels ``(..., 2)`` by the pinhole model.
 
     ``intrinsics`` ``(..., 4)`` = ``(fx, fy, cx, cy)`` broadcasts against the points'

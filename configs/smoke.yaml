@@ -1,0 +1,2 @@
+# Tiny budgets for tests and CI: every stage runs in seconds.
+base: default
