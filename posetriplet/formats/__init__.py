@@ -1,0 +1,38 @@
+"""Importers and exporters between foreign files and motion stores.
+
+:data:`IMPORTERS` maps a format name to ``(path, **options) -> MotionSet``;
+:data:`EXPORTERS` maps a format name to ``(motion, path) -> None``. Unknown names fail
+loudly via :func:`importer` / :func:`exporter`. File formats are documented in
+``docs/formats.md``.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Callable
+
+from ..errors import InputError
+from .demo import load_demo_mocap
+
+IMPORTERS: dict[str, Callable] = {
+    "demo": load_demo_mocap,
+}
+EXPORTERS: dict[str, Callable] = {}
+
+
+def _lookup(table: dict, kind: str, name: str):
+    if name not in table:
+        close = difflib.get_close_matches(name, list(table), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InputError(None, f"unknown {kind} format {name!r}{hint}; known: {', '.join(sorted(table))}")
+    return table[name]
+
+
+def importer(name: str) -> Callable:
+    """The importer registered as ``name``."""
+    return _lookup(IMPORTERS, "import", name)
+
+
+def exporter(name: str) -> Callable:
+    """The exporter registered as ``name``."""
+    return _lookup(EXPORTERS, "export", name)

@@ -1,0 +1,77 @@
+"""Operations on joint sequences ``(T, J, D)``: resampling and filling missing joints."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import skeleton
+
+
+def resample(x: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
+    """Linearly resample frames (axis 0) from ``fps_in`` to ``fps_out``.
+
+    The output covers the same time span ``[0, (T-1)/fps_in]`` with frames at
+    ``k / fps_out``; a sequence at the target rate is returned unchanged.
+    """
+    x = np.asarray(x)
+    if fps_in <= 0 or fps_out <= 0:
+        raise ValueError(f"frame rates must be positive (got {fps_in} -> {fps_out})")
+    if abs(fps_in - fps_out) < 1e-9 or len(x) < 2:
+        return x.copy()
+    duration = (len(x) - 1) / fps_in
+    count = int(np.floor(duration * fps_out + 1e-9)) + 1
+    t = np.arange(count) * (fps_in / fps_out)
+    lo = np.minimum(np.floor(t).astype(int), len(x) - 2)
+    w = (t - lo).reshape((-1,) + (1,) * (x.ndim - 1))
+    return ((1.0 - w) * x[lo] + w * x[lo + 1]).astype(x.dtype)
+
+
+def fill_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fill missing joints by linear interpolation over time (the documented repair).
+
+    Args:
+        x: ``(T, J, D)`` values; entries where ``valid`` is False are ignored (may be NaN).
+        valid: ``(T, J)`` booleans.
+        max_gap: longest run of missing frames (per joint) that is filled; gaps at the
+            start or end are filled with the nearest valid frame.
+
+    Returns:
+        ``(filled, valid)``: the filled values and the unchanged validity mask (callers
+        keep confidence 0 for filled joints).
+
+    Raises:
+        ValueError: a joint is missing in every frame, or has a gap longer than
+            ``max_gap``; the message names the joint and the frames.
+    """
+    x = np.array(x, dtype=np.float64, copy=True)
+    valid = np.asarray(valid, dtype=bool) & np.isfinite(x).all(axis=-1)
+    t = np.arange(len(x))
+    names = skeleton.JOINT_NAMES if x.shape[1] == skeleton.NUM_JOINTS else None
+    for j in range(x.shape[1]):
+        ok = valid[:, j]
+        if ok.all():
+            continue
+        label = names[j] if names else f"joint {j}"
+        if not ok.any():
+            raise ValueError(f"{label} is missing in every frame")
+        longest, start = _longest_gap(~ok)
+        if longest > max_gap:
+            raise ValueError(f"{label} is missing for {longest} frames from frame {start} "
+                             f"(at most {max_gap} are interpolated)")
+        for d in range(x.shape[2]):
+            x[~ok, j, d] = np.interp(t[~ok], t[ok], x[ok, j, d])
+    return x, valid
+
+
+def _longest_gap(missing: np.ndarray) -> tuple[int, int]:
+    longest, start, run, run_start = 0, 0, 0, 0
+    for i, m in enumerate(missing):
+        if m:
+            if run == 0:
+                run_start = i
+            run += 1
+            if run > longest:
+                longest, start = run, run_start
+        else:
+            run = 0
+    return longest, start
