@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+
+from posetriplet.motion import fill_gaps, resample
+
+
+def test_resample_keeps_linear_motion_and_span():
+    t = np.arange(61) / 60.0
+    x = np.stack([t, 2 * t], axis=-1)[:, None, :]  # (61, 1, 2), linear in time
+    y = resample(x, 60.0, 30.0)
+    assert y.shape == (31, 1, 2)
+    np.testing.assert_allclose(y[:, 0, 0], np.arange(31) / 30.0, atol=1e-12)
+    up = resample(x, 60.0, 90.0)
+    assert len(up) == 91
+    np.testing.assert_allclose(up[:, 0, 1], 2 * np.arange(91) / 90.0, atol=1e-12)
+
+
+def test_resample_same_rate_is_identity():
+    x = np.random.default_rng(0).normal(size=(7, 17, 3))
+    np.testing.assert_array_equal(resample(x, 30, 30), x)
+
+
+def test_fill_gaps_interpolates_short_gaps_and_holds_edges():
+    x = np.zeros((6, 17, 2))
+    x[:, 3, 0] = np.arange(6.0)
+    valid = np.ones((6, 17), dtype=bool)
+    valid[2:4, 3] = False
+    x[2:4, 3, 0] = np.nan
+    valid[0, 5] = False
+    x[0, 5] = 99.0
+    filled, ok = fill_gaps(x, valid, max_gap=2)
+    np.testing.assert_allclose(filled[:, 3, 0], np.arange(6.0))
+    assert filled[0, 5, 0] == 0.0  # held from frame 1
+    assert not ok[2, 3] and ok[1, 3]
+
+
+def test_fill_gaps_rejects_long_gaps_and_missing_joints():
+    x = np.zeros((10, 17, 2))
+    valid = np.ones((10, 17), dtype=bool)
+    valid[1:6, 12] = False
+    with pytest.raises(ValueError, match="l_elbow is missing for 5 frames from frame 1"):
+        fill_gaps(x, valid, max_gap=4)
+    valid[:, 12] = False
+    with pytest.raises(ValueError, match="l_elbow is missing in every frame"):
+        fill_gaps(x, valid, max_gap=4)
