@@ -1,0 +1,480 @@
+"""Proximal policy optimisation with TorchRL, for any batched TorchRL environment.
+
+The trainer is environment-agnostic: it takes a factory ``make_env(num_envs, seed) -> EnvBase``
+whose observation is one flat float vector under ``"observation"`` and whose action lies in
+``[-1, 1]`` under ``"action"`` (the batched imitation task, or any test environment).
+
+Pieces, all TorchRL/TensorDict:
+
+- :class:`ActorCritic`: a tanh-squashed Gaussian actor (:class:`~torchrl.modules.ProbabilisticActor`
+  over :class:`~torchrl.modules.TanhNormal`, state-independent learned scale) and a value network
+  (:class:`~torchrl.modules.ValueOperator`), sharing one :class:`ObservationNormalizer` whose running
+  statistics are buffers: they travel in the state dict, hence in every checkpoint.
+- :class:`~torchrl.collectors.Collector` gathers ``num_envs * steps_per_env`` frames per batch;
+  :class:`~torchrl.objectives.value.GAE` computes advantages (bootstrapping through truncation, not
+  through termination); :class:`~torchrl.objectives.ClipPPOLoss` is optimised with Adam for a few
+  epochs of shuffled minibatches.
+- The observation statistics are updated *after* the epochs of each batch, so the log-probabilities
+  stored at collection time always match the networks the loss evaluates.
+
+Warm start (:func:`train_ppo` ``init=``) loads a checkpoint's weights, statistics and (optionally)
+optimizer state; the sample budget (:class:`BudgetConfig`) counts only the frames of this run.
+Progress shows mean reward, episode length and frames/s; every batch records where the time went
+(simulation, policy, advantage, update).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import torch
+from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from ..errors import InputError
+from .checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+
+
+# --- configuration --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class CollectorConfig:
+    """How experience is gathered."""
+
+    num_envs: int = 64
+    """Simulations stepped together in the batched environment."""
+    steps_per_env: int = 64
+    """Control steps per environment per batch; a batch holds ``num_envs * steps_per_env`` frames."""
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Actor and critic networks (a checkpoint keeps its own copy of this)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of both the actor and the critic MLP."""
+    activation: str = "tanh"
+    """Hidden activation: ``tanh``, ``elu`` or ``relu``."""
+    init_log_std: float = -1.0
+    """Initial log standard deviation of the pre-tanh Gaussian (about 0.37)."""
+    min_std: float = 0.02
+    """Lower bound of that standard deviation, so exploration never collapses to zero."""
+    obs_clip: float = 10.0
+    """Normalised observations are clipped to ``[-obs_clip, obs_clip]`` (outliers, fallen states)."""
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """The clipped PPO objective and GAE."""
+
+    gamma: float = 0.95
+    """Discount factor (the paper's imitator: 0.95)."""
+    lmbda: float = 0.95
+    """GAE lambda."""
+    clip_epsilon: float = 0.2
+    """PPO ratio clip."""
+    entropy_coeff: float = 0.0
+    """Weight of the entropy bonus (0: exploration is set by the learned scale alone)."""
+    critic_coeff: float = 0.5
+    """Weight of the value loss."""
+    critic_loss: str = "l2"
+    """Value loss: ``l2``, ``l1`` or ``smooth_l1``."""
+    normalize_advantage: bool = True
+    """Standardise advantages within each minibatch."""
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """Adam on the PPO loss."""
+
+    actor_lr: float = 3e-4
+    """Learning rate of the actor (and its scale)."""
+    critic_lr: float = 1e-3
+    """Learning rate of the critic."""
+    epochs: int = 4
+    """Passes over each batch."""
+    minibatch_size: int = 1024
+    """Frames per gradient step."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clip (0 disables it)."""
+    update_normalizer: bool = True
+    """Keep updating the observation statistics during this run (off: frozen, e.g. for fine-tuning)."""
+
+
+@dataclass(frozen=True)
+class CheckpointConfig:
+    """What is saved, and how often."""
+
+    every_batches: int = 0
+    """Also save an intermediate checkpoint every this many batches (0: only at the end)."""
+    save_optimizer: bool = True
+    """Store the Adam state, so a warm start continues the same optimisation."""
+    load_optimizer: bool = True
+    """On warm start, restore the Adam state when the checkpoint has one."""
+
+
+@dataclass(frozen=True)
+class BudgetConfig:
+    """When training stops (whichever comes first)."""
+
+    total_frames: int = 2_000_000
+    """Environment samples to collect in this run (rounded up to whole batches)."""
+    max_minutes: float = 0.0
+    """Wall-clock cap in minutes (0: none). A time cap makes the result depend on machine speed."""
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO training of the imitation policy."""
+
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
+
+
+# --- networks -------------------------------------------------------------------------------
+
+class ObservationNormalizer(nn.Module):
+    """Running mean/variance of observations (parallel Welford), as buffers in the state dict."""
+
+    def __init__(self, dim: int, clip: float = 10.0, min_std: float = 1e-2):
+        super().__init__()
+        self.clip, self.min_std = float(clip), float(min_std)
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("m2", torch.zeros(dim, dtype=torch.float64))
+
+    @property
+    def std(self) -> torch.Tensor:
+        if self.count < 2:
+            return torch.ones_like(self.mean)
+        return (self.m2 / (self.count - 1)).sqrt().clamp_min(self.min_std)
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        x = x.reshape(-1, self.mean.shape[0]).to(self.mean)
+        x = x[torch.isfinite(x).all(-1)]
+        n = x.shape[0]
+        if n == 0:
+            return
+        batch_mean = x.mean(0)
+        batch_m2 = ((x - batch_mean) ** 2).sum(0)
+        total = self.count + n
+        delta = batch_mean - self.mean
+        self.mean += delta * (n / total)
+        self.m2 += batch_m2 + delta ** 2 * (self.count * n / total)
+        self.count.fill_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        mean, std = self.mean.to(x.dtype), self.std.to(x.dtype)
+        return ((x - mean) / std).clamp(-self.clip, self.clip)
+
+
+_ACTIVATIONS = {"tanh": nn.Tanh, "elu": nn.ELU, "relu": nn.ReLU}
+
+
+def _mlp(sizes: list[int], activation: str, out_gain: float) -> nn.Sequential:
+    if activation not in _ACTIVATIONS:
+        raise InputError("config.ppo.network.activation",
+                         f"unknown activation {activation!r}; known: {', '.join(_ACTIVATIONS)}")
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        linear = nn.Linear(a, b)
+        last = i == len(sizes) - 2
+        nn.init.orthogonal_(linear.weight, out_gain if last else math.sqrt(2))
+        nn.init.zeros_(linear.bias)
+        layers.append(linear)
+        if not last:
+            layers.append(_ACTIVATIONS[activation]())
+    return nn.Sequential(*layers)
+
+
+class ActorCritic(nn.Module):
+    """The policy (``actor``) and value function (``critic``) on one shared normaliser."""
+
+    def __init__(self, observation_dim: int, action_dim: int, network: NetworkConfig):
+        super().__init__()
+        self.observation_dim, self.action_dim, self.network_config = observation_dim, action_dim, network
+        hidden = list(network.hidden)
+        self.normalizer = ObservationNormalizer(observation_dim, clip=network.obs_clip)
+        # Small output gain: the initial policy stays near zero action (the reference pose).
+        self.actor_net = nn.Sequential(
+            self.normalizer, _mlp([observation_dim, *hidden, action_dim], network.activation, 0.01),
+            AddStateIndependentNormalScale(action_dim, scale_lb=network.min_std,
+                                           init_value=network.init_log_std))
+        self.critic_net = nn.Sequential(self.normalizer,
+                                        _mlp([observation_dim, *hidden, 1], network.activation, 1.0))
+        self.actor = ProbabilisticActor(
+            TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
+            in_keys=["loc", "scale"], distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0}, return_log_prob=True)
+        self.critic = ValueOperator(self.critic_net, in_keys=["observation"])
+
+    def act(self, observation: torch.Tensor, deterministic: bool = True) -> torch.Tensor:
+        """Actions for a batch of raw observations (``tanh(loc)`` when deterministic)."""
+        from tensordict import TensorDict
+
+        td = TensorDict(observation=observation, batch_size=observation.shape[:-1])
+        kind = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+        with torch.no_grad(), set_exploration_type(kind):
+            return self.actor(td)["action"]
+
+
+def build_actor_critic(observation_dim: int, action_dim: int, network: NetworkConfig) -> ActorCritic:
+    return ActorCritic(int(observation_dim), int(action_dim), network)
+
+
+# --- training -------------------------------------------------------------------------------
+
+def resolve_device(device: str | torch.device | None = None) -> torch.device:
+    """``device`` if given, else CUDA when available, else CPU."""
+    if device is not None:
+        return torch.device(device)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+@dataclass
+class PPOResult:
+    """What :func:`train_ppo` returns."""
+
+    model: ActorCritic
+    optimizer: torch.optim.Optimizer
+    frames: int
+    """Frames collected in this run."""
+    total_frames: int
+    """Frames trained on across this run and the warm-start chain."""
+    history: list[dict]
+    """One record per batch (see :func:`train_ppo`)."""
+    timing: dict
+    """Seconds spent in simulation, policy, advantage and update over the run, and frames/s."""
+    stopped_by: str
+    """``"frames"`` or ``"time"``."""
+
+
+class _Stopwatch:
+    """Accumulates the time spent inside a module's forward calls (forward hooks)."""
+
+    def __init__(self, module: nn.Module):
+        self.seconds = 0.0
+        self._start = 0.0
+        module.register_forward_pre_hook(self._pre)
+        module.register_forward_hook(self._post)
+
+    def _pre(self, *_):
+        self._start = time.perf_counter()
+
+    def _post(self, *_):
+        self.seconds += time.perf_counter() - self._start
+
+
+class _EpisodeTracker:
+    """Return and length of the episodes finished in each batch, across batch boundaries."""
+
+    def __init__(self):
+        self.returns = None
+        self.lengths = None
+
+    def update(self, batch) -> tuple[list[float], list[int]]:
+        reward = batch["next", "reward"].reshape(-1, batch.shape[-1]).cpu()
+        done = batch["next", "done"].reshape(-1, batch.shape[-1]).cpu()
+        if self.returns is None or self.returns.shape[0] != reward.shape[0]:
+            self.returns = torch.zeros(reward.shape[0], dtype=torch.float64)
+            self.lengths = torch.zeros(reward.shape[0], dtype=torch.long)
+        finished_returns, finished_lengths = [], []
+        for t in range(reward.shape[1]):
+            self.returns += reward[:, t]
+            self.lengths += 1
+            d = done[:, t]
+            if d.any():
+                finished_returns += self.returns[d].tolist()
+                finished_lengths += self.lengths[d].tolist()
+                self.returns[d] = 0
+                self.lengths[d] = 0
+        return finished_returns, finished_lengths
+
+    @property
+    def running_length(self) -> float:
+        return float(self.lengths.float().mean()) if self.lengths is not None else 0.0
+
+
+def _loss_module(model: ActorCritic, loss: LossConfig) -> tuple[ClipPPOLoss, GAE]:
+    gae = GAE(gamma=loss.gamma, lmbda=loss.lmbda, value_network=model.critic, average_gae=False)
+    ppo = ClipPPOLoss(model.actor, model.critic, clip_epsilon=loss.clip_epsilon,
+                      entropy_bonus=loss.entropy_coeff > 0, entropy_coeff=loss.entropy_coeff or None,
+                      critic_coeff=loss.critic_coeff, loss_critic_type=loss.critic_loss,
+                      normalize_advantage=loss.normalize_advantage)
+    return ppo, gae
+
+
+def _optimizer(model: ActorCritic, optim: OptimConfig) -> torch.optim.Adam:
+    actor_params = list(model.actor_net[1:].parameters())
+    critic_params = list(model.critic_net[1].parameters())
+    return torch.optim.Adam([{"params": actor_params, "lr": optim.actor_lr, "name": "actor"},
+                             {"params": critic_params, "lr": optim.critic_lr, "name": "critic"}])
+
+
+def train_ppo(make_env: Callable[[int, int], EnvBase], config: PPOConfig, *, seed: int = 0,
+              device: str | torch.device | None = None, init: str | Path | Checkpoint | None = None,
+              checkpoint_path: str | Path | None = None, run_config: dict | None = None,
+              progress: bool = True, log: Callable[[dict], None] | None = None) -> PPOResult:
+    """Train (or, with ``init``, fine-tune) a policy on ``make_env(num_envs, seed)``.
+
+    Args:
+        make_env: builds the batched training environment.
+        config: the PPO section of the resolved config.
+        seed: seeds torch, the environment and the minibatch shuffling.
+        device: where the networks live (default: CUDA if available, else CPU).
+        init: a checkpoint (path or loaded) to warm-start from: weights, observation statistics
+            and, with ``config.checkpoint.load_optimizer``, the Adam state. Its network shape wins
+            over ``config.network``.
+        checkpoint_path: where the final (and periodic) checkpoint is written, atomically.
+        run_config: the whole resolved run config, stored in the checkpoint.
+        progress: show a tqdm bar.
+        log: called with each batch record.
+
+    Each history record holds ``batch``, ``frames``, ``reward`` (mean per step),
+    ``episode_return``/``episode_length`` (means over episodes finished in the batch; NaN if
+    none), ``terminated_share`` (finished episodes that ended by termination), ``fps``,
+    ``seconds`` per part, and the mean loss terms.
+    """
+    from tqdm.auto import tqdm
+
+    device = resolve_device(device)
+    torch.manual_seed(seed)
+    env = make_env(config.collector.num_envs, seed)
+    obs_dim = int(env.observation_spec["observation"].shape[-1])
+    action_dim = int(env.action_spec.shape[-1])
+
+    checkpoint = load_checkpoint(init, device) if isinstance(init, (str, Path)) else init
+    if checkpoint is not None:
+        if (checkpoint.observation_dim, checkpoint.action_dim) != (obs_dim, action_dim):
+            raise InputError(checkpoint.path, f"policy was trained for observation/action sizes "
+                                              f"{checkpoint.observation_dim}/{checkpoint.action_dim}, "
+                                              f"this environment has {obs_dim}/{action_dim}")
+        model = checkpoint.model.to(device)
+    else:
+        model = build_actor_critic(obs_dim, action_dim, config.network).to(device)
+    optimizer = _optimizer(model, config.optim)
+    if checkpoint is not None and checkpoint.optimizer and config.checkpoint.load_optimizer:
+        optimizer.load_state_dict(checkpoint.optimizer)
+        for group, lr in zip(optimizer.param_groups, (config.optim.actor_lr, config.optim.critic_lr)):
+            group["lr"] = lr
+    loss_module, gae = _loss_module(model, config.loss)
+    prior_frames = checkpoint.frames if checkpoint is not None else 0
+    history: list[dict] = list(checkpoint.history) if checkpoint is not None else []
+
+    frames_per_batch = config.collector.steps_per_env * max(1, env.batch_size.numel())
+    batches = max(1, math.ceil(config.budget.total_frames / frames_per_batch))
+    collector = Collector(env, model.actor, frames_per_batch=frames_per_batch,
+                          total_frames=batches * frames_per_batch, env_device=env.device,
+                          policy_device=device, storing_device=device,
+                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    policy_clock = _Stopwatch(model.actor)
+    shuffle = torch.Generator().manual_seed(seed + 1)
+    episodes = _EpisodeTracker()
+    totals = {"simulation": 0.0, "policy": 0.0, "advantage": 0.0, "update": 0.0}
+    deadline = time.perf_counter() + 60 * config.budget.max_minutes if config.budget.max_minutes > 0 else None
+    stopped_by, frames = "frames", 0
+
+    def save(final: bool):
+        if checkpoint_path is not None:
+            save_checkpoint(checkpoint_path, model, ppo_config=config, config=run_config,
+                            optimizer=optimizer if config.checkpoint.save_optimizer else None,
+                            frames=prior_frames + frames, history=history,
+                            extra={"final": final, "seed": seed})
+
+    bar = tqdm(total=batches * frames_per_batch, unit="frame", disable=not progress, desc="ppo",
+               dynamic_ncols=True, mininterval=1.0)
+    started = last = time.perf_counter()
+    try:
+        for index, batch in enumerate(collector):
+            now = time.perf_counter()
+            policy_seconds, policy_clock.seconds = policy_clock.seconds, 0.0
+            collect_seconds = now - last
+            batch = batch.to(device)
+            with torch.no_grad():
+                gae(batch)
+            advantage_seconds = time.perf_counter() - now
+
+            t_update = time.perf_counter()
+            flat = batch.reshape(-1)
+            sums = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0,
+                    "kl_approx": 0.0, "clip_fraction": 0.0}
+            steps = 0
+            mb = min(config.optim.minibatch_size, flat.shape[0])
+            for _ in range(config.optim.epochs):
+                order = torch.randperm(flat.shape[0], generator=shuffle).to(device)
+                for start in range(0, flat.shape[0] - mb + 1, mb):
+                    out = loss_module(flat[order[start:start + mb]])
+                    total = out["loss_objective"] + out["loss_critic"]
+                    if "loss_entropy" in out.keys():
+                        total = total + out["loss_entropy"]
+                    optimizer.zero_grad(set_to_none=True)
+                    total.backward()
+                    if config.optim.max_grad_norm > 0:
+                        nn.utils.clip_grad_norm_(model.parameters(), config.optim.max_grad_norm)
+                    optimizer.step()
+                    for key in sums:
+                        if key in out.keys():
+                            sums[key] += float(out[key].detach().mean())
+                    steps += 1
+            if config.optim.update_normalizer:
+                model.normalizer.update(flat["observation"])
+            update_seconds = time.perf_counter() - t_update
+
+            frames += flat.shape[0]
+            returns, lengths = episodes.update(batch)
+            terminated = batch["next", "terminated"].reshape(-1).sum().item()
+            record = {
+                "batch": len(history), "frames": prior_frames + frames,
+                "reward": float(batch["next", "reward"].mean()),
+                "episode_return": float(torch.tensor(returns).mean()) if returns else float("nan"),
+                "episode_length": float(torch.tensor(lengths, dtype=torch.float).mean()) if lengths else float("nan"),
+                "episodes": len(lengths),
+                "terminated_share": terminated / len(lengths) if lengths else float("nan"),
+                "seconds": {"simulation": collect_seconds - policy_seconds, "policy": policy_seconds,
+                            "advantage": advantage_seconds, "update": update_seconds},
+                **{k: v / max(1, steps) for k, v in sums.items()},
+            }
+            wall = sum(record["seconds"].values())
+            record["fps"] = flat.shape[0] / wall if wall > 0 else float("nan")
+            for k, v in record["seconds"].items():
+                totals[k] += v
+            for name, value in record.items():
+                if isinstance(value, float) and name not in ("episode_return", "episode_length",
+                                                             "terminated_share") and not math.isfinite(value):
+                    raise FloatingPointError(f"PPO diverged: {name} is {value} at batch {index}")
+            history.append(record)
+            if log is not None:
+                log(record)
+            bar.update(flat.shape[0])
+            bar.set_postfix(reward=f"{record['reward']:.3f}",
+                            ep_len=f"{record['episode_length']:.0f}" if lengths else f">{episodes.running_length:.0f}",
+                            fps=f"{record['fps']:.0f}", refresh=False)
+            if config.checkpoint.every_batches and (index + 1) % config.checkpoint.every_batches == 0:
+                save(final=False)
+            last = time.perf_counter()
+            if deadline is not None and last >= deadline and frames < batches * frames_per_batch:
+                stopped_by = "time"
+                break
+    finally:
+        bar.close()
+        collector.shutdown()
+    elapsed = time.perf_counter() - started
+    timing = dict(totals, total=elapsed, frames=frames, frames_per_second=frames / elapsed if elapsed else 0.0)
+    save(final=True)
+    return PPOResult(model=model, optimizer=optimizer, frames=frames, total_frames=prior_frames + frames,
+                     history=history, timing=timing, stopped_by=stopped_by)
