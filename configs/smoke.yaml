@@ -1,2 +1,7 @@
 # Tiny budgets for tests and CI: every stage runs in seconds.
 base: default
+ppo:
+  collector: {num_envs: 8, steps_per_env: 16}
+  network: {hidden: [64, 64]}
+  optim: {epochs: 2, minibatch_size: 64}
+  budget: {total_frames: 256}

@@ -20,6 +20,7 @@ import yaml
 
 from .camera import CameraSamplerConfig
 from .errors import InputError
+from .imitator.ppo_config import PPOConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
@@ -48,6 +49,7 @@ class Config:
     """Global seed; each stage derives its own streams from it."""
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
 
 
 def _closest(name: str, choices) -> str:

@@ -86,7 +86,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     Raises :class:`InputError` for a missing, foreign, newer or inconsistent file.
     """
     from ..config import from_dict
-    from .ppo import NetworkConfig, build_actor_critic
+    from .ppo import build_actor_critic
+    from .ppo_config import NetworkConfig
 
     path = Path(path)
     if not path.is_file():

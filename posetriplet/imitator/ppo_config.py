@@ -1,0 +1,106 @@
+"""The ``ppo`` config section: collector, network, loss, optimiser, checkpoint, budget.
+
+Kept apart from :mod:`posetriplet.imitator.ppo` so that loading a config never imports torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class CollectorConfig:
+    """How experience is gathered."""
+
+    num_envs: int = 64
+    """Simulations stepped together in the batched environment."""
+    steps_per_env: int = 64
+    """Control steps per environment per batch; a batch holds ``num_envs * steps_per_env`` frames."""
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Actor and critic networks (a checkpoint keeps its own copy of this)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of both the actor and the critic MLP."""
+    activation: str = "tanh"
+    """Hidden activation: ``tanh``, ``elu`` or ``relu``."""
+    init_log_std: float = -1.0
+    """Initial log standard deviation of the pre-tanh Gaussian (about 0.37)."""
+    min_std: float = 0.02
+    """Lower bound of that standard deviation, so exploration never collapses to zero."""
+    obs_clip: float = 10.0
+    """Normalised observations are clipped to ``[-obs_clip, obs_clip]`` (outliers, fallen states)."""
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """The clipped PPO objective and GAE."""
+
+    gamma: float = 0.95
+    """Discount factor (the paper's imitator: 0.95)."""
+    lmbda: float = 0.95
+    """GAE lambda."""
+    clip_epsilon: float = 0.2
+    """PPO ratio clip."""
+    entropy_coeff: float = 0.0
+    """Weight of the entropy bonus (0: exploration is set by the learned scale alone)."""
+    critic_coeff: float = 0.5
+    """Weight of the value loss."""
+    critic_loss: str = "l2"
+    """Value loss: ``l2``, ``l1`` or ``smooth_l1``."""
+    normalize_advantage: bool = True
+    """Standardise advantages within each minibatch."""
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """Adam on the PPO loss."""
+
+    actor_lr: float = 3e-4
+    """Learning rate of the actor (and its scale)."""
+    critic_lr: float = 1e-3
+    """Learning rate of the critic."""
+    epochs: int = 4
+    """Passes over each batch."""
+    minibatch_size: int = 1024
+    """Frames per gradient step."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clip (0 disables it)."""
+    update_normalizer: bool = True
+    """Keep updating the observation statistics during this run (off: frozen, e.g. for fine-tuning)."""
+
+
+@dataclass(frozen=True)
+class CheckpointConfig:
+    """What is saved, and how often."""
+
+    every_batches: int = 0
+    """Also save an intermediate checkpoint every this many batches (0: only at the end)."""
+    save_optimizer: bool = True
+    """Store the Adam state, so a warm start continues the same optimisation."""
+    load_optimizer: bool = True
+    """On warm start, restore the Adam state when the checkpoint has one."""
+
+
+@dataclass(frozen=True)
+class BudgetConfig:
+    """When training stops (whichever comes first)."""
+
+    total_frames: int = 2_000_000
+    """Environment samples to collect in this run (rounded up to whole batches)."""
+    max_minutes: float = 0.0
+    """Wall-clock cap in minutes (0: none). A time cap makes the result depend on machine speed."""
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO training of the imitation policy."""
+
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
