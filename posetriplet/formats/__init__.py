@@ -13,11 +13,19 @@ from typing import Callable
 
 from ..errors import InputError
 from .demo import load_demo_mocap
+from .keypoints import export_keypoints, import_keypoints
+from .videopose3d import import_custom, import_h36m_2d, import_h36m_3d
 
 IMPORTERS: dict[str, Callable] = {
     "demo": load_demo_mocap,
+    "npz": import_keypoints,
+    "vp3d-h36m-2d": import_h36m_2d,
+    "vp3d-h36m-3d": import_h36m_3d,
+    "vp3d-custom": import_custom,
 }
-EXPORTERS: dict[str, Callable] = {}
+EXPORTERS: dict[str, Callable] = {
+    "npz": export_keypoints,
+}
 
 
 def _lookup(table: dict, kind: str, name: str):

@@ -1,0 +1,245 @@
+"""Data commands: ``import``, ``inspect``, ``export``, ``evaluate``, ``render``.
+
+``evaluate`` matches prediction and ground-truth sequences by name and compares
+``joints_3d_camera`` when both sides have it, else ``joints_3d``. P1 (MPJPE), N-MPJPE,
+PCK@150 mm and AUC (0-150 mm) use root-relative joints (Human3.6M practice); P2
+(PA-MPJPE) aligns every frame by a similarity transform. Results are in millimetres
+(PCK and AUC in percent), per sequence and over all matched frames ("overall" weighs
+every frame equally).
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..formats import exporter, importer
+from ..formats.keypoints import import_keypoints
+from ..store import MotionSet, atomic_path, make_provenance, read_store, summarize, write_store
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("import", help="convert a keypoint / mocap file into a motion store",
+                              description="Convert FILE into a Zarr motion store (formats: docs/formats.md).")
+    p.add_argument("file", type=Path, help="input file")
+    p.add_argument("--format", required=True, dest="fmt", metavar="FMT",
+                   help="npz, vp3d-h36m-2d, vp3d-h36m-3d, vp3d-custom or demo")
+    p.add_argument("--out", required=True, type=Path, help="output store (directory, e.g. x.zarr)")
+    p.add_argument("--fps", type=float, help="frame rate of sequences the file gives none for "
+                                             "(demo: the rate clips are resampled to)")
+    p.add_argument("--max-gap", type=int, help="longest gap of missing keypoints (frames) interpolated")
+    p.add_argument("--subjects", help="Human3.6M subjects to keep, comma separated (e.g. S9,S11)")
+    p.add_argument("--no-cameras", dest="cameras", action="store_false", default=None,
+                   help="vp3d-h36m-3d: one world-frame sequence per action instead of one per camera")
+    p.set_defaults(func=cmd_import)
+
+    p = subparsers.add_parser("inspect", help="summarise a motion store")
+    p.add_argument("store", type=Path)
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_inspect)
+
+    p = subparsers.add_parser("export", help="write a motion store in another format")
+    p.add_argument("store", type=Path)
+    p.add_argument("--format", default="npz", dest="fmt", metavar="FMT", help="output format (default npz)")
+    p.add_argument("--out", required=True, type=Path, help="output file")
+    p.set_defaults(func=cmd_export)
+
+    p = subparsers.add_parser("evaluate", help="pose-accuracy metrics of predictions against ground truth",
+                              description=__doc__.split("\n\n")[1], formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--pred", required=True, type=Path, help="predictions: a motion store or keypoint npz")
+    p.add_argument("--gt", required=True, type=Path, help="ground truth: a motion store or keypoint npz")
+    p.add_argument("--out", type=Path, help="also write the JSON here")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = subparsers.add_parser("render", help="animate a sequence as a skeleton GIF")
+    p.add_argument("store", type=Path)
+    p.add_argument("--seq", required=True, help="sequence name (see `posetriplet inspect`)")
+    p.add_argument("--out", required=True, type=Path, help="output .gif")
+    p.add_argument("--compare", type=Path, help="a second store; its sequence of the same name is drawn beside")
+    p.add_argument("--field", default="auto", choices=("auto", "joints_3d", "joints_3d_camera", "joints_2d"),
+                   help="what to draw (auto: the first of joints_3d, joints_3d_camera, joints_2d all stores have)")
+    p.add_argument("--max-frames", type=int, default=300, help="draw at most this many frames (default 300)")
+    p.add_argument("--stride", type=int, default=1, help="draw every N-th frame")
+    p.set_defaults(func=cmd_render)
+
+
+# --- import / inspect / export ---------------------------------------------------------
+
+def cmd_import(args) -> int:
+    load = importer(args.fmt)
+    given = {"fps": args.fps, "max_gap": args.max_gap, "subjects": args.subjects, "cameras": args.cameras}
+    given = {k: v for k, v in given.items() if v is not None}
+    accepted = inspect.signature(load).parameters
+    refused = [k for k in given if k not in accepted]
+    if refused:
+        flags = ", ".join("--" + ("no-cameras" if k == "cameras" else k.replace("_", "-")) for k in refused)
+        raise InputError(args.file, f"format {args.fmt!r} does not take {flags}")
+    motion = load(args.file, **given)
+    provenance = make_provenance("import", {"format": args.fmt, **given}, {"file": args.file})
+    write_store(args.out, motion, provenance)
+    print(f"{args.out}: {len(motion)} sequences, {motion.num_frames} frames, "
+          f"fields {', '.join(motion.frames)}")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    summary = summarize(args.store)
+    print(json.dumps(summary, indent=2, default=str) if args.json else format_summary(summary))
+    return 0
+
+
+def format_summary(s: dict) -> str:
+    """The human-readable form of :func:`posetriplet.store.summarize`."""
+    fps = "mixed (see sequence fps)" if s["fps"] is None else f"{s['fps']:g}"
+    seconds = f", {s['seconds']:.1f} s" if s.get("seconds") is not None else ""
+    lines = [f"{s['path']}: motion store, schema v{s['schema_version']}",
+             f"  {s['sequences']} sequences, {s['frames']} frames{seconds}, fps {fps}"]
+    if s.get("length_frames"):
+        L = s["length_frames"]
+        lines.append(f"  length (frames): min {L['min']}, median {L['median']:g}, max {L['max']}")
+    for title, key in (("frame arrays", "frame_arrays"), ("sequence arrays", "sequence_arrays")):
+        lines.append(f"  {title}:")
+        for name, a in s[key].items():
+            shape = "(" + ", ".join(map(str, a["shape"])) + ")"
+            stats = (f"  min {a['min']:.4g}  max {a['max']:.4g}  mean {a['mean']:.4g}" if "min" in a else "")
+            lines.append(f"    {name:<20} {shape:<16} {a['dtype']:<8}{stats}")
+    lines.append("  sequences: " + ", ".join(s["names"]))
+    prov = s.get("provenance")
+    if prov:
+        lines.append(f"  provenance: stage {prov.get('stage')}, round {prov.get('round')}, "
+                     f"config {prov.get('config_hash')}, code {prov.get('code_version')}")
+        for key, inp in (prov.get("inputs") or {}).items():
+            lines.append(f"    input {key}: {inp.get('path')} (hash {inp.get('hash')})")
+    else:
+        lines.append("  provenance: none recorded")
+    return "\n".join(lines)
+
+
+def cmd_export(args) -> int:
+    write = exporter(args.fmt)
+    motion = read_store(args.store)
+    write(motion, args.out)
+    print(f"{args.out}: {len(motion)} sequences")
+    return 0
+
+
+# --- evaluate --------------------------------------------------------------------------
+
+def load_motion(path: Path) -> MotionSet:
+    """A motion store (directory) or a keypoint npz, by what ``path`` is."""
+    path = Path(path)
+    if path.is_dir():
+        return read_store(path)
+    if not path.exists():
+        raise InputError(path, "no such file or store")
+    return import_keypoints(path)
+
+
+def evaluate_motion(pred: MotionSet, gt: MotionSet, pred_source=None, gt_source=None) -> dict:
+    """Per-sequence and overall accuracy of ``pred`` against ``gt`` (see the module docstring)."""
+    if "joints_3d_camera" in pred.frames and "joints_3d_camera" in gt.frames:
+        field = "joints_3d_camera"
+    elif "joints_3d" in pred.frames and "joints_3d" in gt.frames:
+        field = "joints_3d"
+    else:
+        three_d = ("joints_3d", "joints_3d_camera")
+        raise InputError(pred_source, "no 3D field in common: predictions have "
+                         f"{[k for k in pred.frames if k in three_d] or 'none'}, ground truth "
+                         f"{[k for k in gt.frames if k in three_d] or 'none'}")
+    matched = [n for n in pred.names if n in set(gt.names)]
+    if not matched:
+        raise InputError(pred_source, f"no sequence name in common with {gt_source} "
+                                      f"(predictions: {', '.join(pred.names[:3])}; ground truth: "
+                                      f"{', '.join(gt.names[:3])})")
+    per_sequence, all_pred, all_gt = {}, [], []
+    for name in matched:
+        p = np.asarray(pred.sequence(name)[field], dtype=np.float64)
+        g = np.asarray(gt.sequence(name)[field], dtype=np.float64)
+        if p.shape != g.shape:
+            raise InputError(pred_source, f"sequence {name!r} has {len(p)} frames, ground truth has {len(g)}")
+        per_sequence[name] = accuracy(p, g)
+        all_pred.append(p)
+        all_gt.append(g)
+    return {
+        "field": field,
+        "units": "mm (pck and auc: percent)",
+        "root_relative": "mpjpe, n_mpjpe, pck150, auc",
+        "overall": accuracy(np.concatenate(all_pred), np.concatenate(all_gt)) | {"sequences": len(matched)},
+        "sequences": per_sequence,
+        "unmatched_pred": [n for n in pred.names if n not in set(matched)],
+        "unmatched_gt": [n for n in gt.names if n not in set(matched)],
+    }
+
+
+def accuracy(pred: np.ndarray, gt: np.ndarray) -> dict:
+    """P1, P2, N-MPJPE (mm), PCK@150 mm and AUC (percent) of ``(T, 17, 3)`` metre arrays."""
+    from .. import metrics  # imports torch: only load it for this command
+
+    p, g = metrics.root_relative(pred), metrics.root_relative(gt)
+    return {
+        "mpjpe": 1000.0 * float(metrics.mpjpe(p, g)),
+        "pa_mpjpe": 1000.0 * float(metrics.pa_mpjpe(pred, gt)),
+        "n_mpjpe": 1000.0 * float(metrics.n_mpjpe(p, g)),
+        "pck150": 100.0 * float(metrics.pck(p, g)),
+        "auc": 100.0 * float(metrics.auc(p, g)),
+        "frames": int(len(pred)),
+    }
+
+
+def cmd_evaluate(args) -> int:
+    result = evaluate_motion(load_motion(args.pred), load_motion(args.gt), args.pred, args.gt)
+    result = {"pred": str(args.pred), "gt": str(args.gt), **result}
+    if result["unmatched_pred"]:
+        print(f"warning: {len(result['unmatched_pred'])} predicted sequence(s) have no ground truth "
+              f"(e.g. {result['unmatched_pred'][0]!r}); they are not scored", file=sys.stderr)
+    text = json.dumps(result, indent=2)
+    if args.out:
+        with atomic_path(args.out) as tmp:
+            tmp.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+# --- render ----------------------------------------------------------------------------
+
+def cmd_render(args) -> int:
+    from ..render import render_keypoints_2d, render_skeletons
+
+    stores = [args.store] + ([args.compare] if args.compare else [])
+    motions = [read_store(s) for s in stores]
+    if args.field == "auto":
+        shared = [f for f in ("joints_3d", "joints_3d_camera", "joints_2d") if all(f in m.frames for m in motions)]
+        if not shared:
+            raise InputError(stores[-1], "the stores share no drawable field (joints_3d, joints_3d_camera, joints_2d)")
+        field = shared[0]
+    else:
+        field = args.field
+    sequences, titles, sizes, confidences, rates = [], [], [], [], []
+    for path, motion in zip(stores, motions):
+        if field not in motion.frames:
+            raise InputError(path, f"store has no {field}")
+        try:
+            i = motion.index(args.seq)
+        except KeyError as e:
+            raise InputError(path, e.args[0])
+        seq = motion.sequence(i)
+        sequences.append(seq[field])
+        titles.append(f"{path.name}: {args.seq}")
+        sizes.append(seq.get("camera_image_size"))
+        confidences.append(seq.get("confidence"))
+        rates.append(float(seq["fps"]) if "fps" in seq else float(motion.fps or 30.0))
+    options = dict(max_frames=args.max_frames, stride=args.stride)
+    if field == "joints_2d":
+        render_keypoints_2d(sequences, titles, args.out, rates[0], image_sizes=sizes,
+                            confidences=confidences, **options)
+    else:
+        render_skeletons(sequences, titles, args.out, rates[0],
+                         frame="camera" if field == "joints_3d_camera" else "world", **options)
+    print(f"{args.out}: {field} of {args.seq!r}, {len(stores)} panel(s)")
+    return 0
