@@ -1,0 +1,466 @@
+"""The simulated humanoid: an MJCF model built from a subject's proportions.
+
+The model is built with :mod:`dm_control.mjcf` from a *rest pose*: the 17 H36M joint
+positions of the subject standing upright (facing +x, left +y, up +z, root at the
+origin, legs and arms straight down). :func:`rest_pose_from_bone_lengths` makes one
+from the 16 bone lengths alone (template directions); :func:`fit_rest_pose` measures
+one from motion capture (it also keeps the angles between rigidly linked points, e.g.
+where the hips and the spine sit on the pelvis), which is what makes retargeting exact.
+
+Bodies sit at the H36M joints (one frame per body, identity rotation at ``qpos = 0``)::
+
+    pelvis (free joint, at hip) ── r/l_thigh (hip, 3 hinges) ── r/l_shin (knee, 1)
+        │                                                   └── r/l_foot (ankle, 2)
+        └── abdomen (at spine, 3) ── thorax (at thorax, 3) ── r/l_upper_arm (shoulder, 3)
+                                 │                          └── r/l_forearm (elbow, 1)
+                                 └── head (neck at thorax, 3; carries neck_nose and head)
+
+That is 14 bodies and 29 hinges, each driven by a position actuator (PD servo with
+implicit damping, ``kp`` and ``kv`` below) whose target range is the joint's range.
+Geoms are capsules (boxes for the feet) whose masses follow de Leva's (1996)
+segment-mass fractions; only geom-floor contacts are enabled (no self-collision), so a
+retargeted reference pose that interpenetrates never explodes the simulation.
+
+Hinge order inside a body is intrinsic: ``R = R_parent @ R_axis1(q1) @ R_axis2(q2) @ ...``
+as in ``mj_kinematics``; :data:`JOINT_ORDER` names the axes per body.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import mujoco  # noqa: E402
+from dm_control import mjcf  # noqa: E402
+
+from .. import skeleton  # noqa: E402
+
+J = skeleton.NUM_JOINTS
+IDX = skeleton.JOINT_INDEX
+
+
+@dataclass(frozen=True)
+class HumanoidConfig:
+    """The simulated humanoid and its physics settings."""
+
+    bone_lengths: tuple[float, ...] | None = None
+    """16 bone lengths in ``skeleton.BONES`` order (metres); ``None``: the demo data's subject."""
+    body_mass: float | None = None
+    """Total mass in kg; ``None``: 22 kg/m^2 times the squared standing height."""
+    timestep: float = 1.0 / 300.0
+    """Physics timestep in seconds (1/300 s measured stable with the root wrench; 1/150 s was not)."""
+    integrator: str = "implicitfast"
+    """MuJoCo integrator: implicit damping keeps the stiff PD servos stable at this timestep."""
+    solver_iterations: int = 20
+    """Constraint-solver iterations (Newton converges in a few; fewer = faster)."""
+    friction: float = 1.0
+    """Sliding friction coefficient of every contact."""
+    kp_scale: float = 1.0
+    """Multiplier on every PD servo's stiffness (the per-joint gains are in ``SERVO_GAINS``)."""
+    damping_ratio: float = 0.1
+    """Servo damping as a fraction of its stiffness: ``kv = damping_ratio * kp`` (seconds)."""
+    torque_limit: float = 1.5
+    """Servo torque saturates at ``torque_limit * kp`` (i.e. at this many radians of error)."""
+    armature: float = 0.02
+    """Rotor inertia added to every hinge (kg m^2); regularises light distal joints."""
+    ankle_height: float = 0.055
+    """Height of the ankle joint above the sole (m); the foot box spans it."""
+    foot_length: float = 0.24
+    """Foot box length, heel to toe (m), before scaling by height / 1.6 m."""
+
+
+# Joint axes per body, in the order the hinges are defined (intrinsic rotations).
+JOINT_ORDER: dict[str, str] = {
+    "r_thigh": "yxz", "l_thigh": "yxz", "r_shin": "y", "l_shin": "y",
+    "r_foot": "yx", "l_foot": "yx", "abdomen": "yxz", "thorax": "yxz", "head": "yxz",
+    "r_upper_arm": "yxz", "l_upper_arm": "yxz", "r_forearm": "y", "l_forearm": "y",
+}
+
+#: body -> (parent body, H36M joint its frame sits at).
+BODIES: dict[str, tuple[str | None, int]] = {
+    "pelvis": (None, IDX["hip"]),
+    "r_thigh": ("pelvis", IDX["r_hip"]), "r_shin": ("r_thigh", IDX["r_knee"]),
+    "r_foot": ("r_shin", IDX["r_ankle"]),
+    "l_thigh": ("pelvis", IDX["l_hip"]), "l_shin": ("l_thigh", IDX["l_knee"]),
+    "l_foot": ("l_shin", IDX["l_ankle"]),
+    "abdomen": ("pelvis", IDX["spine"]), "thorax": ("abdomen", IDX["thorax"]),
+    "l_upper_arm": ("thorax", IDX["l_shoulder"]), "l_forearm": ("l_upper_arm", IDX["l_elbow"]),
+    "r_upper_arm": ("thorax", IDX["r_shoulder"]), "r_forearm": ("r_upper_arm", IDX["r_elbow"]),
+    "head": ("abdomen", IDX["thorax"]),
+}
+# (Depth-first order: MuJoCo numbers joints, hence qpos, in this order.)
+
+#: H36M joint -> body that carries it (as its origin or as a site).
+JOINT_BODY: tuple[str, ...] = (
+    "pelvis", "r_thigh", "r_shin", "r_foot", "l_thigh", "l_shin", "l_foot", "abdomen",
+    "thorax", "head", "head", "l_upper_arm", "l_forearm", "l_forearm", "r_upper_arm",
+    "r_forearm", "r_forearm",
+)
+
+# Joint ranges in degrees per (body, axis). Signs: +y on a hip/shoulder swings the limb
+# backwards, +y on a knee flexes it, +y on an elbow (axis -y) flexes it, +x abducts a left
+# limb (adducts a right one). Wide on purpose: they keep the servo targets sane, the mocap
+# (acrobatics included) must fit inside them.
+_RANGES = {
+    "thigh": {"y": (-160, 60), "x": (-60, 100), "z": (-90, 90)},
+    "shin": {"y": (-10, 165)},
+    "foot": {"y": (-60, 60), "x": (-40, 40)},
+    "abdomen": {"y": (-100, 60), "x": (-60, 60), "z": (-70, 70)},
+    "thorax": {"y": (-30, 30), "x": (-30, 30), "z": (-30, 30)},
+    "head": {"y": (-80, 80), "x": (-60, 60), "z": (-90, 90)},
+    "upper_arm": {"y": (-200, 120), "x": (-60, 200), "z": (-120, 120)},
+    "forearm": {"y": (-10, 165)},
+}
+
+#: Servo stiffness kp (N m / rad) per body kind, for a 70 kg subject (scaled by mass).
+SERVO_GAINS = {
+    "thigh": 500.0, "shin": 400.0, "foot": 200.0, "abdomen": 600.0, "thorax": 300.0,
+    "head": 100.0, "upper_arm": 200.0, "forearm": 120.0,
+}
+
+#: de Leva (1996) segment mass fractions (sum to 1) per body.
+MASS_FRACTIONS = {
+    "pelvis": 0.142, "abdomen": 0.305, "thorax": 0.05, "head": 0.081,
+    "upper_arm": 0.028, "forearm": 0.022, "thigh": 0.100, "shin": 0.0465, "foot": 0.0145,
+}
+
+
+def _kind(body: str) -> str:
+    return body[2:] if body[:2] in ("l_", "r_") else body
+
+
+def _mirror_range(body: str, axis: str, lo: float, hi: float) -> tuple[float, float]:
+    # Rotations about x and z mirror across the sagittal plane: a right limb's range is
+    # the left one's negated.
+    if body.startswith("r_") and axis in "xz":
+        return -hi, -lo
+    return lo, hi
+
+
+def joint_range(body: str, axis: str) -> tuple[float, float]:
+    """Range of hinge ``axis`` of ``body`` in radians."""
+    lo, hi = _RANGES[_kind(body)][axis]
+    lo, hi = _mirror_range(body, axis, lo, hi)
+    return float(np.deg2rad(lo)), float(np.deg2rad(hi))
+
+
+# --- rest poses ---------------------------------------------------------------------
+
+#: The demo data's subject (``data/deepmimic_h36m17.npz``), fitted by :func:`fit_rest_pose`.
+DEFAULT_BONE_LENGTHS = (0.0849, 0.4215, 0.4099, 0.0849, 0.4215, 0.4099, 0.2362, 0.2239,
+                        0.1218, 0.1265, 0.1857, 0.2748, 0.2589, 0.1857, 0.2748, 0.2589)
+
+# Template directions of each bone in the rest pose (child - parent), unit vectors.
+_TEMPLATE_DIRECTIONS = {
+    1: (0, -1, 0), 2: (0, 0, -1), 3: (0, 0, -1), 4: (0, 1, 0), 5: (0, 0, -1), 6: (0, 0, -1),
+    7: (0.1, 0, 1), 8: (0, 0, 1), 9: (0.45, 0, 0.9), 10: (-0.2, 0, 1),
+    11: (0, 1, 0.12), 12: (0, 0, -1), 13: (0, 0, -1), 14: (0, -1, 0.12), 15: (0, 0, -1),
+    16: (0, 0, -1),
+}
+
+
+def rest_pose_from_bone_lengths(lengths) -> np.ndarray:
+    """A rest pose ``(17, 3)`` from 16 bone lengths, bones along template directions."""
+    lengths = np.asarray(lengths, dtype=np.float64).reshape(-1)
+    if lengths.shape != (len(skeleton.BONES),) or not np.all(np.isfinite(lengths)) \
+            or np.any(lengths <= 0):
+        raise ValueError(f"expected {len(skeleton.BONES)} positive bone lengths, got {lengths}")
+    rest = np.zeros((J, 3))
+    for bone, (parent, child) in enumerate(skeleton.BONES):
+        d = np.asarray(_TEMPLATE_DIRECTIONS[child], dtype=np.float64)
+        rest[child] = rest[parent] + lengths[bone] * d / np.linalg.norm(d)
+    return rest
+
+
+def _frame(origin_to_y, origin_to_z_hint):
+    """Rotation matrices (..., 3, 3) with y along the first vector, z nearest the second."""
+    y = origin_to_y / np.linalg.norm(origin_to_y, axis=-1, keepdims=True)
+    z = origin_to_z_hint - np.sum(origin_to_z_hint * y, -1, keepdims=True) * y
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=-1)
+
+
+def fit_rest_pose(joints: np.ndarray | list[np.ndarray]) -> np.ndarray:
+    """Measure a rest pose ``(17, 3)`` from motion capture ``(T, 17, 3)`` (or a list).
+
+    Limb bones get their median lengths, pointing straight down; the rigid groups keep
+    their measured geometry: hips and spine on the pelvis (frame: y from right to left
+    hip, z towards the spine), thorax and shoulders on the upper trunk (frame: z from
+    spine to thorax, y from right to left shoulder), neck_nose and head relative to the
+    upper trunk (median over frames, i.e. the neck's average posture is its rest).
+    Left and right are made mirror-symmetric.
+    """
+    x = np.concatenate([np.asarray(j, dtype=np.float64) for j in joints]) \
+        if isinstance(joints, (list, tuple)) else np.asarray(joints, dtype=np.float64)
+    lengths = skeleton.median_bone_lengths(x)
+    rest = rest_pose_from_bone_lengths(lengths)
+    pelvis = _frame(x[:, 4] - x[:, 1], x[:, 7] - x[:, 0])
+    # The trunk frame has z exactly along spine->thorax, y nearest right->left shoulder.
+    z = x[:, 8] - x[:, 7]
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    y = (x[:, 11] - x[:, 14]) - np.sum((x[:, 11] - x[:, 14]) * z, -1, keepdims=True) * z
+    y = y / np.linalg.norm(y, axis=-1, keepdims=True)
+    trunk = np.stack([np.cross(y, z), y, z], axis=-1)
+
+    def local(frame, origin, j):
+        return np.median(np.einsum("tji,tj->ti", frame, x[:, j] - x[:, origin]), axis=0)
+
+    rest[:] = 0.0
+    for j in (1, 4, 7):
+        rest[j] = local(pelvis, 0, j)
+    rest[8] = rest[7] + local(trunk, 7, 8)
+    for j in (9, 10, 11, 14):
+        rest[j] = rest[8] + local(trunk, 8, j)
+    bone = {c: i for i, (_, c) in enumerate(skeleton.BONES)}
+    for chain in ((1, 2, 3), (4, 5, 6), (11, 12, 13), (14, 15, 16)):
+        for parent, child in zip(chain[:-1], chain[1:]):
+            rest[child] = rest[parent] + np.array([0, 0, -lengths[bone[child]]])
+    # Mirror symmetry: average each left point with its mirrored right partner.
+    mirror = np.array([1.0, -1.0, 1.0])
+    for left, right in zip(skeleton.LEFT_JOINTS, skeleton.RIGHT_JOINTS):
+        avg = 0.5 * (rest[left] + rest[right] * mirror)
+        rest[left], rest[right] = avg, avg * mirror
+    for j in (7, 8, 9, 10):
+        rest[j, 1] = 0.0
+    return rest
+
+
+# --- the model ----------------------------------------------------------------------
+
+def _capsule_radius(mass: float, length: float, density: float = 1000.0) -> float:
+    """Radius of a capsule of ``length`` (between end centres) holding ``mass`` at ``density``."""
+    # Solve rho*(pi r^2 L + 4/3 pi r^3) = m by bisection (monotone in r).
+    lo, hi = 1e-3, 0.5
+    for _ in range(60):
+        r = 0.5 * (lo + hi)
+        if density * (np.pi * r * r * length + 4.0 / 3.0 * np.pi * r ** 3) > mass:
+            hi = r
+        else:
+            lo = r
+    return r
+
+
+def build_mjcf(rest: np.ndarray, config: HumanoidConfig = HumanoidConfig()) -> mjcf.RootElement:
+    """The MJCF model of a humanoid with rest pose ``rest`` (17, 3)."""
+    rest = np.asarray(rest, dtype=np.float64)
+    height = float(rest[10, 2] - rest[3, 2] + config.ankle_height)
+    mass = config.body_mass if config.body_mass is not None else 22.0 * height ** 2
+    gain_scale = config.kp_scale * mass / 70.0
+    size_scale = height / 1.6
+
+    root = mjcf.RootElement(model="posetriplet_humanoid")
+    root.compiler.angle = "radian"
+    root.option.timestep = config.timestep
+    root.option.integrator = config.integrator
+    root.option.iterations = config.solver_iterations
+    root.option.ls_iterations = 10
+    root.option.flag.energy = "disable"
+    root.default.geom.friction = [config.friction, 0.005, 0.0001]
+    root.default.geom.condim = 3
+    # Bodies collide with the floor only (contype & floor's conaffinity).
+    root.default.geom.contype = 1
+    root.default.geom.conaffinity = 0
+    root.default.joint.armature = config.armature
+    root.default.joint.damping = 0.0
+    root.default.joint.limited = True
+    root.visual.map.znear = 0.01
+    root.worldbody.add("light", pos=[0, 0, 4], dir=[0, 0, -1], directional=True)
+    root.worldbody.add("geom", name="floor", type="plane", size=[50, 50, 0.1],
+                       contype=0, conaffinity=1, rgba=[0.8, 0.8, 0.8, 1])
+    root.worldbody.add("camera", name="tracking", mode="trackcom", pos=[0, -4, 1.2],
+                       xyaxes=[1, 0, 0, 0, 0.3, 1])
+
+    bodies = {}
+    for name, (parent, joint) in BODIES.items():
+        parent_el = root.worldbody if parent is None else bodies[parent]
+        parent_pos = np.zeros(3) if parent is None else rest[BODIES[parent][1]]
+        pos = rest[joint] - parent_pos
+        if parent is None:
+            pos = pos + np.array([0, 0, -rest[3, 2] + config.ankle_height])
+        body = parent_el.add("body", name=name, pos=pos)
+        bodies[name] = body
+        if parent is None:
+            body.add("freejoint", name="root")
+        for axis in JOINT_ORDER.get(name, ""):
+            vec = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1]}[axis]
+            if _kind(name) == "forearm":
+                vec = [0, -1, 0]  # so that +angle flexes the elbow forwards
+            body.add("joint", name=f"{name}_{axis}", type="hinge", axis=vec,
+                     range=list(joint_range(name, axis)))
+
+    def seg(body, a, b, kind, radius=None, shorten=0.0, name=None):
+        pa, pb = rest[a] - rest[BODIES[body][1]], rest[b] - rest[BODIES[body][1]]
+        length = float(np.linalg.norm(pb - pa))
+        m = MASS_FRACTIONS[kind] * mass
+        r = radius if radius is not None else _capsule_radius(m, length)
+        d = (pb - pa) / max(length, 1e-9)
+        pa, pb = pa + shorten * r * d, pb - shorten * r * d
+        bodies[body].add("geom", name=name or f"{body}_geom", type="capsule",
+                         fromto=np.concatenate([pa, pb]), size=[r], mass=m)
+        return r
+
+    # Pelvis: a transverse capsule through the hips and a short one up towards the spine.
+    hip_r = 0.09 * size_scale
+    pel = MASS_FRACTIONS["pelvis"] * mass
+    bodies["pelvis"].add("geom", name="pelvis_geom", type="capsule", size=[hip_r],
+                         fromto=np.concatenate([rest[1] - rest[0], rest[4] - rest[0]]),
+                         mass=0.6 * pel)
+    bodies["pelvis"].add("geom", name="pelvis_upper_geom", type="capsule", size=[hip_r],
+                         fromto=np.concatenate([np.zeros(3), 0.5 * (rest[7] - rest[0])]),
+                         mass=0.4 * pel)
+    seg("abdomen", 7, 8, "abdomen", radius=0.11 * size_scale, shorten=0.3)
+    bodies["thorax"].add("geom", name="thorax_geom", type="capsule", size=[0.06 * size_scale],
+                         fromto=np.concatenate([rest[11] - rest[8], rest[14] - rest[8]]),
+                         mass=MASS_FRACTIONS["thorax"] * mass)
+    head_centre = 0.5 * (rest[9] + rest[10]) - rest[8]
+    head_r = 0.1 * size_scale
+    bodies["head"].add("geom", name="head_geom", type="sphere", size=[head_r],
+                       pos=head_centre, mass=0.8 * MASS_FRACTIONS["head"] * mass)
+    bodies["head"].add("geom", name="neck_geom", type="capsule", size=[0.05 * size_scale],
+                       fromto=np.concatenate([np.zeros(3), 0.5 * (rest[9] - rest[8])]),
+                       mass=0.2 * MASS_FRACTIONS["head"] * mass)
+    for side in ("l", "r"):
+        hip, knee, ankle = (IDX[f"{side}_{n}"] for n in ("hip", "knee", "ankle"))
+        shoulder, elbow, wrist = (IDX[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+        seg(f"{side}_thigh", hip, knee, "thigh", shorten=0.5)
+        seg(f"{side}_shin", knee, ankle, "shin", shorten=0.5)
+        seg(f"{side}_upper_arm", shoulder, elbow, "upper_arm", shorten=0.5)
+        forearm_r = seg(f"{side}_forearm", elbow, wrist, "forearm", shorten=0.5)
+        del forearm_r
+        foot_len = config.foot_length * size_scale
+        half = [0.5 * foot_len, 0.045 * size_scale, 0.5 * config.ankle_height]
+        bodies[f"{side}_foot"].add(
+            "geom", name=f"{side}_foot_geom", type="box", size=half,
+            pos=[0.5 * foot_len - 0.25 * foot_len, 0, -0.5 * config.ankle_height],
+            mass=MASS_FRACTIONS["foot"] * mass)
+
+    for j, body in enumerate(JOINT_BODY):
+        bodies[body].add("site", name=f"j_{skeleton.JOINT_NAMES[j]}",
+                         pos=rest[j] - rest[BODIES[body][1]], size=[0.02], group=3)
+
+    for name in BODIES:
+        for axis in JOINT_ORDER.get(name, ""):
+            kp = SERVO_GAINS[_kind(name)] * gain_scale
+            lo, hi = joint_range(name, axis)
+            root.actuator.add("position", name=f"{name}_{axis}", joint=f"{name}_{axis}",
+                              kp=kp, kv=config.damping_ratio * kp, ctrlrange=[lo, hi],
+                              forcerange=[-config.torque_limit * kp, config.torque_limit * kp],
+                              ctrllimited=True, forcelimited=True)
+    return root
+
+
+class Humanoid:
+    """A compiled humanoid: the MJCF, the MjModel and the index maps the task needs.
+
+    Attributes:
+        rest: the rest pose ``(17, 3)`` it was built from.
+        mjcf_model: the :mod:`dm_control.mjcf` root element.
+        model: the compiled ``mujoco.MjModel``.
+        hinge_names: the 29 hinges in ``qpos[7:]`` order.
+        hinge_range: ``(29, 2)`` radians.
+        site_ids: model site id of each of the 17 H36M joints.
+        kp, kv: per-actuator servo gains (actuator ``i`` drives hinge ``i``).
+    """
+
+    def __init__(self, rest: np.ndarray | None = None, config: HumanoidConfig = HumanoidConfig()):
+        if rest is None:
+            lengths = config.bone_lengths or DEFAULT_BONE_LENGTHS
+            rest = rest_pose_from_bone_lengths(lengths) if config.bone_lengths else default_rest_pose()
+        self.rest = np.asarray(rest, dtype=np.float64)
+        self.config = config
+        self.mjcf_model = build_mjcf(self.rest, config)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf_model.to_xml_string(),
+                                                    self.mjcf_model.get_assets())
+        m = self.model
+        self.nq, self.nv, self.nu = m.nq, m.nv, m.nu
+        self.hinge_names = tuple(m.joint(i).name for i in range(1, m.njnt))
+        assert self.hinge_names == tuple(f"{b}_{a}" for b in BODIES for a in JOINT_ORDER.get(b, ""))
+        self.num_hinges = len(self.hinge_names)
+        assert self.nq == 7 + self.num_hinges and self.nu == self.num_hinges
+        self.hinge_range = np.array([m.joint(n).range for n in self.hinge_names])
+        self.site_ids = np.array([m.site(f"j_{n}").id for n in skeleton.JOINT_NAMES])
+        self.body_ids = {n: m.body(n).id for n in BODIES}
+        self.pelvis_id = self.body_ids["pelvis"]
+        self.kp = m.actuator_gainprm[:, 0].copy()
+        self.kv = -m.actuator_biasprm[:, 2].copy()
+        self.total_mass = float(m.body_subtreemass[self.pelvis_id])
+        self.gravity = float(-m.opt.gravity[2])
+        # Height of the pelvis origin above the floor when standing straight.
+        self.standing_height = float(self.rest[0, 2] - self.rest[3, 2] + config.ankle_height)
+        self._data = mujoco.MjData(m)
+
+    @classmethod
+    def from_motion(cls, joints, config: HumanoidConfig = HumanoidConfig()) -> "Humanoid":
+        """A humanoid with the proportions measured from mocap (see :func:`fit_rest_pose`)."""
+        return cls(fit_rest_pose(joints), config)
+
+    @cached_property
+    def xml(self) -> str:
+        return self.mjcf_model.to_xml_string()
+
+    def standing_qpos(self) -> np.ndarray:
+        """``qpos`` of the upright rest pose with the feet on the floor."""
+        q = np.zeros(self.nq)
+        q[2] = self.standing_height
+        q[3] = 1.0
+        return q
+
+    def forward_kinematics(self, qpos: np.ndarray) -> np.ndarray:
+        """World positions ``(..., 17, 3)`` of the H36M joints for ``qpos`` ``(..., nq)``."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        flat = qpos.reshape(-1, self.nq)
+        out = np.empty((len(flat), J, 3))
+        d = self._data
+        for i, q in enumerate(flat):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(self.model, d)
+            out[i] = d.site_xpos[self.site_ids]
+        return out.reshape(qpos.shape[:-1] + (J, 3))
+
+    def velocity(self, qpos: np.ndarray, fps: float) -> np.ndarray:
+        """``qvel`` ``(T, nv)`` of a ``qpos`` sequence by central finite differences."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        T = len(qpos)
+        qvel = np.zeros((T, self.nv))
+        if T < 2:
+            return qvel
+        fwd = np.zeros((T - 1, self.nv))
+        for t in range(T - 1):
+            mujoco.mj_differentiatePos(self.model, fwd[t], 1.0 / fps, qpos[t], qpos[t + 1])
+        qvel[0], qvel[-1] = fwd[0], fwd[-1]
+        qvel[1:-1] = 0.5 * (fwd[:-1] + fwd[1:])
+        return qvel
+
+
+_DEFAULT_REST = None
+
+
+def default_rest_pose() -> np.ndarray:
+    """Rest pose of the demo data's subject (fitted once from the embedded mocap)."""
+    global _DEFAULT_REST
+    if _DEFAULT_REST is None:
+        _DEFAULT_REST = np.array(_DEMO_REST)
+    return _DEFAULT_REST.copy()
+
+
+# fit_rest_pose(all clips of data/deepmimic_h36m17.npz), rounded to 0.1 mm; regenerate
+# with `python -c "from posetriplet.humanoid.model import _print_demo_rest; _print_demo_rest()"`.
+_DEMO_REST = (
+    (0.0, 0.0, 0.0), (0.0, -0.0849, 0.0), (0.0, -0.0849, -0.4215), (0.0, -0.0849, -0.8314),
+    (0.0, 0.0849, 0.0), (0.0, 0.0849, -0.4215), (0.0, 0.0849, -0.8314), (0.0, 0.0, 0.2362),
+    (0.0, 0.0, 0.46), (0.0564, 0.0, 0.5641), (0.0367, 0.0, 0.6867), (-0.024, 0.1831, 0.4797),
+    (-0.024, 0.1831, 0.2049), (-0.024, 0.1831, -0.0541), (-0.024, -0.1831, 0.4797),
+    (-0.024, -0.1831, 0.2049), (-0.024, -0.1831, -0.0541),
+)
+
+
+def _print_demo_rest(path="data/deepmimic_h36m17.npz"):
+    data = np.load(path)
+    rest = fit_rest_pose([data[n] for n in data["clip_names"]])
+    print(np.round(rest, 4).tolist())
