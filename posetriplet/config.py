@@ -21,6 +21,7 @@ import yaml
 from .camera import CameraSamplerConfig
 from .errors import InputError
 from .imitator.ppo_config import PPOConfig
+from .imitator.task_config import ImitatorConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
@@ -50,6 +51,7 @@ class Config:
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    imitator: ImitatorConfig = field(default_factory=ImitatorConfig)
 
 
 def _closest(name: str, choices) -> str:

@@ -62,3 +62,246 @@ Attributes: ``observation_size``, ``action_size``, ``humanoid``, ``reward_term_n
 ``terminations`` (per sequence), ``diverged`` (per sequence, simulation blow-ups),
 ``num_diverged`` (total).
 """
+
+from __future__ import annotations
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from .. import skeleton
+from ..errors import InputError
+from ..humanoid.model import Humanoid
+from ..humanoid.retarget import ReferenceMotion
+from .task import TERM_NAMES, ImitationTask, ImitatorConfig, ReferenceBank
+from .trajectories import path_reference, random_root_path
+
+MODES = ("train", "rollout")
+
+
+def make_bank(references, humanoid: Humanoid, config: ImitatorConfig, num_envs: int):
+    """The reference bank of a driver: the clips, or ``num_envs`` round-0 path slots."""
+    fps = config.env.control_fps
+    if references is None:
+        rng = np.random.default_rng(0)
+        path = random_root_path(rng, config.trajectory, fps)
+        slot = path_reference(path, humanoid)
+        return ReferenceBank([slot] * num_envs, humanoid, fps), True
+    return ReferenceBank(list(references), humanoid, fps), False
+
+
+class BatchedImitationEnv(EnvBase):
+    """``num_envs`` imitation environments stepped together (see the module docstring)."""
+
+    batch_locked = True
+
+    def __init__(self, references: list[ReferenceMotion] | None, config: ImitatorConfig,
+                 num_envs: int, seed: int = 0, device="cpu", mode: str = "train",
+                 humanoid: Humanoid | None = None):
+        if mode not in MODES:
+            raise InputError("BatchedImitationEnv", f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
+        if num_envs < 1:
+            raise InputError("BatchedImitationEnv", f"num_envs must be positive, got {num_envs}")
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        config.validate()
+        self.config, self.mode, self.num_envs = config, mode, num_envs
+        self.humanoid = humanoid if humanoid is not None else Humanoid(None, config.humanoid)
+        bank, round0 = make_bank(references, self.humanoid, config, num_envs)
+        if round0 and mode == "rollout":
+            raise InputError("BatchedImitationEnv", "rollout mode needs reference motions")
+        self.bank, self.round0 = bank, round0
+        self.task = ImitationTask(self.humanoid, config, bank, round0)
+        self.observation_size = self.task.observation_size
+        self.action_size = self.task.action_size
+        self.reward_term_names = TERM_NAMES
+        h = self.humanoid
+        self.batch = mujoco.batch.Batch(h.model, num_envs, nthread=config.env.num_threads)
+        b = self.batch
+        self._qpos, self._qvel = b.bind("qpos"), b.bind("qvel")
+        self._ctrl, self._xfrc = b.bind("ctrl"), b.bind("xfrc_applied")
+        self._sites = b.bind("site_xpos")
+        self._warnings = b.warning
+        N = num_envs
+        self.seq = np.zeros(N, dtype=np.int64)
+        self.frame = np.zeros(N, dtype=np.int64)
+        self.steps = np.zeros(N, dtype=np.int64)
+        self.active = np.ones(N, dtype=bool)
+        self.prev_joints = np.zeros((N, skeleton.NUM_JOINTS, 3))
+        S = len(bank)
+        self.terminations = np.zeros(S, dtype=np.int64)
+        self.diverged = np.zeros(S, dtype=np.int64)
+        self.num_diverged = 0
+        self._queue = 0
+        self._make_specs()
+        self._set_seed(seed)
+
+    # -- specs ------------------------------------------------------------------------------
+    def _make_specs(self):
+        N, h, dev = self.num_envs, self.humanoid, self.device
+        info = Composite(
+            joints=Unbounded((N, skeleton.NUM_JOINTS, 3), dtype=torch.float32, device=dev),
+            qpos=Unbounded((N, h.nq), dtype=torch.float64, device=dev),
+            qvel=Unbounded((N, h.nv), dtype=torch.float64, device=dev),
+            sequence=Unbounded((N,), dtype=torch.int64, device=dev),
+            frame=Unbounded((N,), dtype=torch.int64, device=dev),
+            fail_safe=Categorical(2, (N,), dtype=torch.bool, device=dev),
+            diverged=Categorical(2, (N,), dtype=torch.bool, device=dev),
+            active=Categorical(2, (N,), dtype=torch.bool, device=dev),
+            reward_terms=Unbounded((N, len(TERM_NAMES)), dtype=torch.float32, device=dev),
+            shape=(N,), device=dev)
+        self.observation_spec = Composite(
+            observation=Unbounded((N, self.observation_size), dtype=torch.float32, device=dev),
+            info=info, shape=(N,), device=dev)
+        self.action_spec = Bounded(-1.0, 1.0, (N, self.action_size), dtype=torch.float32, device=dev)
+        self.reward_spec = Unbounded((N, 1), dtype=torch.float32, device=dev)
+        self.done_spec = Composite(
+            done=Categorical(2, (N, 1), dtype=torch.bool, device=dev),
+            terminated=Categorical(2, (N, 1), dtype=torch.bool, device=dev),
+            truncated=Categorical(2, (N, 1), dtype=torch.bool, device=dev),
+            shape=(N,), device=dev)
+
+    def _set_seed(self, seed):
+        self.seed_value = 0 if seed is None else int(seed)
+        self.rng = np.random.default_rng(self.seed_value)
+        return seed
+
+    @property
+    def finished(self) -> bool:
+        """Rollout mode: every clip has been played to its end."""
+        return self._queue >= len(self.bank) and not self.active.any()
+
+    # -- state I/O ----------------------------------------------------------------------------
+    def _joints(self) -> np.ndarray:
+        return self._sites[:, self.humanoid.site_ids]
+
+    def _init_from_reference(self, ids: np.ndarray, noise: bool):
+        """Put envs ``ids`` in the reference state of their current (seq, frame)."""
+        if len(ids) == 0:
+            return
+        qpos, qvel = self.task.reference_state(self.seq[ids], self.frame[ids],
+                                               self.rng if noise else None)
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self._qpos[ids] = qpos
+        self._qvel[ids] = qvel
+        self._ctrl[ids] = qpos[:, 7:]
+        self._xfrc[ids] = 0.0
+        self.batch.forward(ids)
+        self.prev_joints[ids] = self.task.previous_joints(self.seq[ids], self.frame[ids])
+
+    def _new_episode(self, ids: np.ndarray):
+        if self.round0:
+            for i in ids:
+                path = random_root_path(self.rng, self.config.trajectory, self.config.env.control_fps,
+                                        num_frames=int(self.bank.seq_length[i]))
+                self.bank.replace(int(i), path_reference(path, self.humanoid))
+            self.seq[ids], self.frame[ids] = ids, 0
+        elif self.mode == "rollout":
+            for i in ids:
+                if self._queue < len(self.bank):
+                    self.seq[i], self.active[i] = self._queue, True
+                    self._queue += 1
+                else:
+                    self.active[i] = False
+            self.frame[ids] = 0
+        else:
+            self.seq[ids], self.frame[ids] = self.task.sample_start(self.rng, len(ids),
+                                                                    self.config.env.max_episode_steps)
+        self.steps[ids] = 0
+        self._init_from_reference(ids, noise=self.mode == "train")
+
+    # -- EnvBase ----------------------------------------------------------------------------
+    def _reset(self, tensordict=None, **kwargs):
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(self.num_envs).cpu().numpy().astype(bool)
+        if mask is None or mask.all():
+            ids = np.arange(self.num_envs)
+            if self.mode == "rollout" and mask is None:
+                self._queue = 0
+                self.terminations[:] = 0
+                self.diverged[:] = 0
+                self.active[:] = True
+        else:
+            ids = np.flatnonzero(mask)
+        self._new_episode(ids)
+        false = np.zeros(self.num_envs, dtype=bool)
+        obs = self.task.observe(self._qpos, self._qvel, self._joints(), self.seq, self.frame)
+        return self._output(obs, None, None, false, false, false, false, reset=True)
+
+    def _step(self, tensordict):
+        action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
+        if not np.isfinite(action).all():
+            action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
+        action = np.clip(action, -1.0, 1.0)
+        task = self.task
+        target, wrench = task.control(action, self._qpos, self.seq, self.frame)
+        self._ctrl[:] = target
+        self._xfrc[:, self.humanoid.pelvis_id] = wrench
+        warnings_before = self._warnings[:, :, 1].sum(-1)
+        failed = np.zeros(self.num_envs, dtype=bool)
+        try:
+            self.batch.step(nstep=self.config.env.substeps, stage=mujoco.mjtStage.mjSTAGE_POS.value)
+        except mujoco.batch.SimulationError as e:
+            failed[np.asarray(e.ids, dtype=np.int64)] = True
+        failed |= self._warnings[:, :, 1].sum(-1) > warnings_before
+        self.frame += 1
+        self.steps += 1
+        qpos, qvel, joints = self._qpos, self._qvel, self._joints()
+        failed |= task.unstable(qpos, qvel, joints, self.prev_joints)
+        if failed.any():
+            ids = np.flatnonzero(failed)
+            self.num_diverged += len(ids)
+            np.add.at(self.diverged, self.seq[ids], 1)
+            # Never let a blown-up state reach an observation or a store.
+            self._init_from_reference(ids, noise=False)
+            joints = self._joints()
+        terms = task.reward_terms(qpos, qvel, joints, self.prev_joints, action, self.seq, self.frame)
+        reward = task.reward(terms)
+        reward[failed] = 0.0
+        terminated = task.terminated(qpos, joints, self.seq, self.frame) | failed
+        last = self.frame >= self.bank.seq_length[self.seq] - 1
+        fail_safe = np.zeros(self.num_envs, dtype=bool)
+        if self.mode == "rollout":
+            fail_safe = terminated & self.active
+            hit = np.flatnonzero(fail_safe)
+            np.add.at(self.terminations, self.seq[hit], 1)
+            reset_ids = np.flatnonzero(terminated & ~failed)
+            self._init_from_reference(reset_ids, noise=False)
+            joints = self._joints()
+            terminated = np.zeros(self.num_envs, dtype=bool)
+            truncated = last
+        else:
+            truncated = (last | (self.steps >= self.config.env.max_episode_steps)) & ~terminated
+        self.prev_joints = joints.copy()
+        obs = task.observe(qpos, qvel, joints, self.seq, self.frame)
+        return self._output(obs, reward, terms, terminated, truncated, failed, fail_safe)
+
+    def _output(self, obs, reward, terms, terminated, truncated, diverged, fail_safe, reset=False):
+        N, dev = self.num_envs, self.device
+        f32 = lambda x: torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=dev)  # noqa: E731
+        done = terminated | truncated
+        info = TensorDict({
+            "joints": f32(self._joints()),
+            "qpos": torch.as_tensor(self._qpos.copy(), dtype=torch.float64, device=dev),
+            "qvel": torch.as_tensor(self._qvel.copy(), dtype=torch.float64, device=dev),
+            "sequence": torch.as_tensor(np.where(self.round0, -1, self.seq), device=dev),
+            "frame": torch.as_tensor(self.frame.copy(), device=dev),
+            "fail_safe": torch.as_tensor(fail_safe, device=dev),
+            "diverged": torch.as_tensor(diverged, device=dev),
+            "active": torch.as_tensor(self.active.copy(), device=dev),
+            "reward_terms": f32(terms if terms is not None else np.zeros((N, len(TERM_NAMES)))),
+        }, batch_size=[N], device=dev)
+        out = TensorDict({
+            "observation": f32(obs),
+            "info": info,
+            "done": torch.as_tensor(done.reshape(N, 1), device=dev),
+            "terminated": torch.as_tensor(terminated.reshape(N, 1), device=dev),
+            "truncated": torch.as_tensor(truncated.reshape(N, 1), device=dev),
+        }, batch_size=[N], device=dev)
+        if not reset:
+            out["reward"] = f32(reward.reshape(N, 1))
+        return out

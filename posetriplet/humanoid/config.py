@@ -1,0 +1,39 @@
+"""Configuration of the simulated humanoid (kept free of heavy imports)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class HumanoidConfig:
+    """The simulated humanoid and its physics settings."""
+
+    bone_lengths: tuple[float, ...] | None = None
+    """16 bone lengths in ``skeleton.BONES`` order (metres); ``None``: the demo data's subject."""
+    body_mass: float | None = None
+    """Total mass in kg; ``None``: 22 kg/m^2 times the squared standing height."""
+    timestep: float = 1.0 / 300.0
+    """Physics timestep in seconds (1/300 s measured stable with the root wrench; 1/150 s was not)."""
+    integrator: str = "implicitfast"
+    """MuJoCo integrator: implicit damping keeps the stiff PD servos stable at this timestep."""
+    solver_iterations: int = 20
+    """Constraint-solver iterations (Newton converges in a few; fewer = faster)."""
+    friction: float = 1.0
+    """Sliding friction coefficient of every contact."""
+    kp_scale: float = 1.0
+    """Multiplier on every PD servo's stiffness (the per-joint gains are in ``SERVO_GAINS``)."""
+    damping_ratio: float = 0.1
+    """Servo damping as a fraction of its stiffness: ``kv = damping_ratio * kp`` (seconds)."""
+    torque_limit: float = 1.5
+    """Servo torque saturates at ``torque_limit * kp`` (i.e. at this many radians of error)."""
+    armature: float = 0.02
+    """Rotor inertia added to every hinge (kg m^2); regularises light distal joints."""
+    ankle_height: float = 0.055
+    """Height of the ankle joint above the sole (m); the foot box spans it."""
+    foot_length: float = 0.24
+    """Foot box length, heel to toe (m), before scaling by height / 1.6 m."""
+
+    def __post_init__(self):
+        if self.bone_lengths is not None:  # YAML gives a list
+            object.__setattr__(self, "bone_lengths", tuple(float(x) for x in self.bone_lengths))

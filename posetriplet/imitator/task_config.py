@@ -1,0 +1,194 @@
+"""Configuration of the imitation task (section ``imitator`` of :class:`posetriplet.config.Config`).
+
+Kept free of heavy imports so that loading a config does not load MuJoCo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..errors import InputError
+from ..humanoid.config import HumanoidConfig
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """Random root paths of round 0."""
+
+    speed_range: tuple[float, float] = (0.3, 1.6)
+    """Range of the path speed (m/s), drawn uniformly per path."""
+    max_curvature: float = 0.6
+    """Largest absolute curvature (1/m) of a segment; 0.6 is a 1.7 m radius turn."""
+    straight_probability: float = 0.4
+    """Chance that a segment is straight (curvature 0)."""
+    segment_seconds: float = 2.0
+    """Mean duration of a constant-curvature segment (s)."""
+    ramp_seconds: float = 1.0
+    """The speed ramps up from 0 over this long at the start of the path (s)."""
+    seconds: float = 10.0
+    """Length of one path (s); round-0 episodes are truncated at its end."""
+
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Stepping, actions and observations."""
+
+    control_fps: float = 30.0
+    """Control (and reference) rate; references are resampled to it."""
+    substeps: int = 10
+    """Physics steps per control step; ``substeps * humanoid.timestep`` must be ``1/control_fps``."""
+    window: tuple[int, ...] = (-2, -1, 1, 2, 4, 8)
+    """Reference frames in the observation, as offsets from the current frame."""
+    action_scale: float = 0.5
+    """Radians of PD-target residual per unit of action."""
+    velocity_feedforward: bool = True
+    """Add ``(kv/kp) * reference velocity`` to the PD targets (tracks moving targets)."""
+    root_force_scale: float = 1.5
+    """Residual root force per unit of action, in body weights."""
+    root_torque_scale: float = 0.5
+    """Residual root torque per unit of action, in body weight x 1 m."""
+    max_episode_steps: int = 300
+    """Training episodes are truncated after this many control steps."""
+    num_threads: int = 2
+    """Threads of ``mujoco.batch.Batch`` (0: all CPUs)."""
+    init_noise: float = 0.0
+    """Std (rad) of noise added to the hinge angles at reference state initialisation (train)."""
+    max_joint_speed: float = 100.0
+    """A simulation whose joints move faster than this (m/s) counts as diverged."""
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weight of each reward term (normalised to sum to 1)."""
+
+    pose: float = 0.3
+    """Hinge angles."""
+    velocity: float = 0.05
+    """Hinge velocities."""
+    end_effector: float = 0.15
+    """Feet, hands and head relative to the root, in the heading frame."""
+    foot_relative: float = 0.05
+    """Left-to-right foot offset and foot heights."""
+    foot_velocity: float = 0.05
+    """World velocity of the feet (penalises skating)."""
+    root_height: float = 0.05
+    """Root height above the floor."""
+    orientation: float = 0.1
+    """Root rotation (geodesic angle)."""
+    linear_velocity: float = 0.05
+    """Root linear velocity (world)."""
+    angular_velocity: float = 0.05
+    """Root angular velocity (world)."""
+    residual_force: float = 0.05
+    """Penalty on the residual root wrench (the normalised action's norm)."""
+    root_position: float = 0.1
+    """Root position in the ground plane (global tracking)."""
+
+
+@dataclass(frozen=True)
+class Round0Weights(RewardWeights):
+    """Reward weights of round 0 (no reference pose: follow the root path)."""
+
+    pose: float = 0.0
+    """Hinge angles (unused in round 0)."""
+    velocity: float = 0.0
+    """Hinge velocities (unused in round 0)."""
+    end_effector: float = 0.0
+    """End effectors (unused in round 0)."""
+    foot_relative: float = 0.0
+    """Relative foot position (unused in round 0)."""
+    foot_velocity: float = 0.0
+    """Foot velocity (unused in round 0)."""
+    root_height: float = 0.15
+    """Root height near standing height (stay up)."""
+    orientation: float = 0.2
+    """Upright, facing along the path."""
+    linear_velocity: float = 0.2
+    """Root velocity along the path."""
+    angular_velocity: float = 0.0
+    """Root angular velocity (unused in round 0)."""
+    residual_force: float = 0.1
+    """Penalty on the residual root wrench."""
+    root_position: float = 0.35
+    """Root position on the path."""
+
+
+@dataclass(frozen=True)
+class RewardScales:
+    """The ``k`` of each term's ``exp(-k d^2)`` (units: 1 / the squared distance)."""
+
+    pose: float = 2.0
+    """Per rad^2 summed over hinges."""
+    velocity: float = 0.005
+    """Per (rad/s)^2 summed over hinges."""
+    end_effector: float = 20.0
+    """Per m^2 summed over the five end effectors."""
+    foot_relative: float = 20.0
+    """Per m^2."""
+    foot_velocity: float = 0.5
+    """Per (m/s)^2 summed over both feet."""
+    root_height: float = 100.0
+    """Per m^2."""
+    orientation: float = 5.0
+    """Per rad^2."""
+    linear_velocity: float = 1.0
+    """Per (m/s)^2."""
+    angular_velocity: float = 0.1
+    """Per (rad/s)^2."""
+    residual_force: float = 1.0
+    """Per squared norm of the six normalised wrench actions."""
+    root_position: float = 10.0
+    """Per m^2."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward terms: weights and scales."""
+
+    weights: RewardWeights = field(default_factory=RewardWeights)
+    """Weights when imitating a reference pose."""
+    round0_weights: Round0Weights = field(default_factory=Round0Weights)
+    """Weights in round 0 (root path only)."""
+    scales: RewardScales = field(default_factory=RewardScales)
+    """The ``k`` of every term."""
+
+
+@dataclass(frozen=True)
+class TerminationConfig:
+    """Early termination (train) and fail-safe resets (rollout)."""
+
+    max_head_height_error: float = 0.4
+    """Terminate when the head is this far (m) above or below the reference head."""
+    max_joint_error: float = 0.5
+    """Terminate when the mean world-joint error exceeds this (m)."""
+    round0_min_head_fraction: float = 0.6
+    """Round 0: terminate when the head drops below this fraction of its standing height."""
+    round0_max_root_distance: float = 1.0
+    """Round 0: terminate when the root is this far (m) from the path."""
+
+
+@dataclass(frozen=True)
+class ImitatorConfig:
+    """The imitator's simulation and task (the PPO trainer has its own section)."""
+
+    humanoid: HumanoidConfig = field(default_factory=HumanoidConfig)
+    """The simulated humanoid and its physics."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Stepping, actions and observations."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward terms."""
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    """Early termination."""
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    """Round-0 random root paths."""
+
+    def validate(self, source: str = "config.imitator") -> None:
+        dt = self.humanoid.timestep * self.env.substeps
+        if abs(dt * self.env.control_fps - 1.0) > 1e-6:
+            raise InputError(source, f"substeps x timestep = {dt:.6g} s, but control_fps "
+                                     f"{self.env.control_fps:g} needs {1 / self.env.control_fps:.6g} s")
+        if self.env.substeps < 1:
+            raise InputError(source, "env.substeps must be at least 1")
+
+
