@@ -22,22 +22,22 @@ Physical plausibility of world-frame motion (Z up, ground at ``z = 0``):
 
 from __future__ import annotations
 
-import numpy as np
+import sys
 
-try:
-    import torch
-except ImportError:  # pragma: no cover - torch is a dependency, but metrics need only numpy
-    torch = None
+import numpy as np
 
 from . import skeleton
 
 
 def _is_torch(x) -> bool:
+    # Torch is only looked up, never imported: if it is not loaded, x is no tensor, and
+    # numpy-only callers (the CLI) skip its seconds-long import.
+    torch = sys.modules.get("torch")
     return torch is not None and isinstance(x, torch.Tensor)
 
 
 def _norm(x):
-    return torch.linalg.norm(x, dim=-1) if _is_torch(x) else np.linalg.norm(x, axis=-1)
+    return sys.modules["torch"].linalg.norm(x, dim=-1) if _is_torch(x) else np.linalg.norm(x, axis=-1)
 
 
 def _mean(x, axis=None, keepdims=False):
@@ -83,7 +83,7 @@ def procrustes_align(predicted, target):
     Umeyama's closed form with the reflection fix: the rotation is a proper rotation.
     """
     _check_shapes(predicted, target)
-    lin = torch.linalg if _is_torch(predicted) else np.linalg
+    lin = sys.modules["torch"].linalg if _is_torch(predicted) else np.linalg
     mu_p = _mean(predicted, -2, True)
     mu_t = _mean(target, -2, True)
     p, t = predicted - mu_p, target - mu_t
@@ -97,7 +97,7 @@ def procrustes_align(predicted, target):
     # A reflection (det < 0) is replaced by the closest proper rotation.
     sign = lin.det(rot)
     sign = sign / abs(sign)
-    d = torch.ones_like(s) if _is_torch(s) else np.ones_like(s)
+    d = sys.modules["torch"].ones_like(s) if _is_torch(s) else np.ones_like(s)
     d[..., -1] = sign
     v_fixed = v * d[..., None, :]
     rot = v_fixed @ u.swapaxes(-1, -2)
@@ -126,7 +126,7 @@ def auc(predicted, target, thresholds=AUC_THRESHOLDS):
     """Area under the PCK curve (0..1), the mean PCK over ``thresholds`` (0..150 mm, 31 steps)."""
     err = per_joint_error(predicted, target)
     values = [_mean((err <= float(th)) * 1.0) for th in thresholds]
-    return torch.stack(values).mean() if _is_torch(err) else float(np.mean(values))
+    return sys.modules["torch"].stack(values).mean() if _is_torch(err) else float(np.mean(values))
 
 
 def velocity_error(predicted, target, fps: float = 1.0):
