@@ -5,3 +5,6 @@ ppo:
   network: {hidden: [64, 64]}
   optim: {epochs: 2, minibatch_size: 64}
   budget: {total_frames: 256}
+imitate:
+  rollout_envs: 8
+  round0_sequences: 4

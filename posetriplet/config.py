@@ -20,7 +20,7 @@ import yaml
 
 from .camera import CameraSamplerConfig
 from .errors import InputError
-from .imitator.ppo_config import PPOConfig
+from .imitator.ppo_config import ImitateConfig, PPOConfig
 from .imitator.task_config import ImitatorConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -51,6 +51,7 @@ class Config:
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    imitate: ImitateConfig = field(default_factory=ImitateConfig)
     imitator: ImitatorConfig = field(default_factory=ImitatorConfig)
 
 

@@ -20,6 +20,7 @@ from ..errors import InputError
 #: Command-group modules, in the order their commands appear in ``--help``.
 COMMAND_MODULES: tuple[str, ...] = (
     "data",
+    "imitator",
 )
 
 

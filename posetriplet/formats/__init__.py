@@ -12,6 +12,7 @@ import difflib
 from typing import Callable
 
 from ..errors import InputError
+from .bvh import export_bvh
 from .demo import load_demo_mocap
 from .keypoints import export_keypoints, import_keypoints
 from .videopose3d import import_custom, import_h36m_2d, import_h36m_3d
@@ -24,6 +25,7 @@ IMPORTERS: dict[str, Callable] = {
     "vp3d-custom": import_custom,
 }
 EXPORTERS: dict[str, Callable] = {
+    "bvh": export_bvh,
     "npz": export_keypoints,
 }
 

@@ -232,3 +232,27 @@ def bvh_joint_positions(bvh: BVH) -> np.ndarray:
             rot[:, j] = rot[:, p] @ local
             out[:, j] = out[:, p] + np.einsum("tij,j->ti", rot[:, p], bvh.offsets[j])
     return out
+
+
+def export_bvh(motion, path: str | Path, *, scale: float = 100.0, up: str = "y") -> Path:
+    """Write a simulated motion store's sequences as BVH: one file per sequence in the folder
+    ``path`` (``NAME.bvh``), or the single file ``path`` when it ends in ``.bvh`` and the store
+    holds one sequence. The humanoid is rebuilt from the store's attributes (``imitate`` writes
+    them), so the bones are the simulated ones."""
+    from ..imitator.imitate import humanoid_from_attrs
+
+    path = Path(path)
+    if "qpos" not in motion.frames:
+        raise InputError(path, "the store has no qpos (only simulated motion can be written as BVH)")
+    humanoid = humanoid_from_attrs(motion.attrs, str(path))
+    fps = motion.sequence_fps()
+    if path.suffix == ".bvh":
+        if len(motion) != 1:
+            raise InputError(path, f"the store holds {len(motion)} sequences; give a folder, not a .bvh file")
+        return write_bvh(path, humanoid.model, motion.frames["qpos"], float(fps[0]), scale=scale, up=up)
+    with atomic_path(path) as tmp:
+        tmp.mkdir(parents=True)
+        for i, qpos in enumerate(motion.split("qpos")):
+            safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in motion.names[i])
+            write_bvh(tmp / f"{safe}.bvh", humanoid.model, qpos, float(fps[i]), scale=scale, up=up)
+    return path

@@ -252,9 +252,19 @@ def train_ppo(make_env: Callable[[int, int], EnvBase], config: PPOConfig, *, see
     none), ``terminated_share`` (finished episodes that ended by termination), ``fps``,
     ``seconds`` per part, and the mean loss terms.
     """
+    device = resolve_device(device)
+    threads_before = torch.get_num_threads()
+    if config.torch_threads > 0:
+        torch.set_num_threads(config.torch_threads)
+    try:
+        return _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log)
+    finally:
+        torch.set_num_threads(threads_before)
+
+
+def _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log) -> PPOResult:
     from tqdm.auto import tqdm
 
-    device = resolve_device(device)
     torch.manual_seed(seed)
     env = make_env(config.collector.num_envs, seed)
     obs_dim = int(env.observation_spec["observation"].shape[-1])

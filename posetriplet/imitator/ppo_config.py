@@ -104,3 +104,23 @@ class PPOConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
+    torch_threads: int = 1
+    """Threads torch may use while training (0: torch's default). One is fastest on a small
+    shared CPU: the simulator steps on its own thread pool, and torch's threads spin-wait
+    against it (measured 40x slower per policy call with 2 threads on a loaded 2-core machine)."""
+
+
+@dataclass(frozen=True)
+class ImitateConfig:
+    """The ``imitate`` stage around the trainer: rollouts and what is kept."""
+
+    rollout_envs: int = 32
+    """Simulations stepped together in the deterministic rollout of the references."""
+    keep_clean_only: bool = False
+    """Keep only sequences rolled out with zero terminations (for re-imitating hallucinated motion)."""
+    round0_sequences: int = 64
+    """Round 0: random root paths rolled out into the store."""
+    round0_min_frames: int = 30
+    """Round 0: shorter sequences (after trimming a fall) are dropped."""
+    round0_fall_trim: int = 15
+    """Round 0: frames cut before a fall (the falling itself is not motion to learn from)."""

@@ -44,11 +44,13 @@ def _mujoco_frames(model, qpos_list, titles, width, height, indices, distance, e
         renderer.close()
 
 
-def render_imitation(out_path: str | Path, humanoid, simulated_qpos: np.ndarray, reference_qpos: np.ndarray,
+def render_imitation(out_path: str | Path, humanoid, simulated_qpos: np.ndarray, reference_qpos: np.ndarray | None,
                      fps: float, *, titles=("simulated", "reference"), width: int = 320, height: int = 240,
                      max_frames: int | None = 150, stride: int = 1, distance: float = 3.5,
                      elevation: float = -12.0, azimuth: float = 120.0) -> tuple[Path, str]:
     """Animate ``simulated_qpos`` beside ``reference_qpos`` (both ``(T, nq)``) into a GIF.
+
+    With ``reference_qpos=None`` (round 0: there is no reference pose) only the simulation is drawn.
 
     Returns ``(path, kind)`` with ``kind`` ``"mujoco"`` (rendered bodies) or ``"skeleton"``
     (the no-GL fallback).
@@ -56,7 +58,10 @@ def render_imitation(out_path: str | Path, humanoid, simulated_qpos: np.ndarray,
     from PIL import Image
 
     out_path = Path(out_path)
-    qpos_list = [np.asarray(simulated_qpos, dtype=np.float64), np.asarray(reference_qpos, dtype=np.float64)]
+    qpos_list = [np.asarray(simulated_qpos, dtype=np.float64)]
+    if reference_qpos is not None:
+        qpos_list.append(np.asarray(reference_qpos, dtype=np.float64))
+    titles = list(titles)[:len(qpos_list)]
     length = max(len(q) for q in qpos_list)
     indices = list(range(0, length, max(1, stride)))[:max_frames]
     try:

@@ -1,0 +1,273 @@
+"""Deterministic rollouts of a policy into simulated motion.
+
+:func:`rollout_references` plays every reference clip once, from its first frame to its last,
+with the deterministic policy (``tanh`` of the Gaussian mean) on the batched environment in
+``rollout`` mode: a fall or deviation re-initialises the humanoid from the reference at the
+current frame (fail-safe) and counts one termination for the clip (the paper's "termination
+number"); a diverging simulation is reset by the environment and counted apart. Every frame
+of every clip is recorded from the simulator: world joints, ``qpos``, ``qvel``, the residual
+root wrench the policy applied, and the reward.
+
+:func:`rollout_round0` is the loop's start, before any reference pose exists: each of
+``num_sequences`` humanoids follows one seeded random root path until the path ends or it
+falls; a fall ends that sequence (one termination, and its last ``fall_trim`` frames, the
+falling itself, are cut).
+
+Both return a :class:`Rollout`: the simulated :class:`~posetriplet.store.MotionSet` (frames
+``joints_3d``, ``qpos``, ``qvel``, ``reference_joints_3d`` and ``residual_wrench`` (force, torque; N, N m) extras;
+sequences ``fps``, ``terminations`` and per-sequence physics metrics) plus summary metrics.
+A sequence holding any non-finite value is dropped and counted, never written.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+
+from .. import metrics, skeleton
+from ..store import MotionSet
+
+Policy = Callable[[torch.Tensor], torch.Tensor]
+
+
+@dataclass
+class Rollout:
+    """The simulated motion and what was measured on it."""
+
+    motion: MotionSet
+    summary: dict
+    per_sequence: list[dict] = field(default_factory=list)
+
+
+def policy_of(model) -> Policy:
+    """The deterministic policy of an :class:`~posetriplet.imitator.ppo.ActorCritic`."""
+    def act(observation: torch.Tensor) -> torch.Tensor:
+        return model.act(observation.to(next(model.parameters()).device), deterministic=True).cpu()
+    return act
+
+
+def physics_metrics(joints: np.ndarray, fps: float) -> dict:
+    """Foot skating (m/s), ground penetration (m), floating share, jitter (m/s^3) of ``(T, 17, 3)``."""
+    j = np.asarray(joints, dtype=np.float64)
+    return {
+        "foot_skating": float(metrics.foot_skating(j, fps)),
+        "ground_penetration": float(metrics.ground_penetration(j)),
+        "floating": float(metrics.floating(j)),
+        "jitter": float(metrics.jitter(j, fps)) if len(j) >= 4 else float("nan"),
+    }
+
+
+def _wrench_of(env, action: np.ndarray) -> np.ndarray:
+    """Residual root force and torque (N, N m) of normalised actions, in the heading frame,
+    as the environment applies them (non-finite actions are zeroed there, and here)."""
+    task = env.task
+    action = np.nan_to_num(np.asarray(action, dtype=np.float64), nan=0.0, posinf=1.0, neginf=-1.0)
+    return np.clip(action[:, task.num_hinges:], -1.0, 1.0) * task.wrench_scale
+
+
+def _body_weight(env) -> float:
+    return float(env.humanoid.total_mass * env.humanoid.gravity)
+
+
+def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminations, diverged,
+            body_weight, extra_frames=None, extra_sequences=None, attrs=None) -> Rollout:
+    keep, per_sequence, dropped = [], [], []
+    for s, name in enumerate(names):
+        arrays = [joints[s], qpos[s], qvel[s], wrench[s], reward[s]]
+        if not all(np.isfinite(a).all() for a in arrays):
+            dropped.append(name)
+            continue
+        keep.append(s)
+        force = np.linalg.norm(wrench[s][1:, :3], axis=-1)
+        record = {
+            "name": name, "frames": int(len(joints[s])), "terminations": int(terminations[s]),
+            "diverged": int(diverged[s]),
+            "tracking_mpjpe": float(np.linalg.norm(joints[s] - ref_joints[s], axis=-1).mean()),
+            "tracking_mpjpe_root_relative": float(metrics.mpjpe(metrics.root_relative(joints[s]),
+                                                                metrics.root_relative(ref_joints[s]))),
+            "residual_force": float(force.mean()) if len(force) else 0.0,
+            "residual_force_body_weights": float(force.mean() / body_weight) if len(force) else 0.0,
+            "reward": float(reward[s][1:].mean()) if len(reward[s]) > 1 else float("nan"),
+            **physics_metrics(joints[s], fps),
+            **{f"reference_{k}": v for k, v in physics_metrics(ref_joints[s], fps).items()},
+        }
+        per_sequence.append(record)
+    if not keep:
+        raise FloatingPointError(f"every rolled-out sequence held non-finite values ({', '.join(dropped[:5])})")
+    sel = lambda arrs: [arrs[s] for s in keep]  # noqa: E731
+    frames = {
+        "joints_3d": sel(joints), "qpos": sel(qpos), "qvel": sel(qvel),
+        "reference_joints_3d": sel(ref_joints), "residual_wrench": sel(wrench),
+    }
+    for k, v in (extra_frames or {}).items():
+        frames[k] = sel(v)
+    sequences = [{k: np.asarray(v[i], dtype=np.float32 if k.endswith("joints_3d") or k == "residual_wrench"
+                                else np.float64) for k, v in frames.items()} for i in range(len(keep))]
+    per_seq = {
+        "fps": np.full(len(keep), float(fps)),
+        "terminations": np.array([terminations[s] for s in keep], dtype=np.int64),
+        "diverged": np.array([diverged[s] for s in keep], dtype=np.int64),
+        **{f"{k}": np.array([r[k] for r in per_sequence], dtype=np.float64)
+           for k in ("tracking_mpjpe", "residual_force", "foot_skating", "ground_penetration", "jitter")},
+    }
+    for k, v in (extra_sequences or {}).items():
+        per_seq[k] = np.asarray([v[s] for s in keep])
+    motion = MotionSet.from_sequences([names[s] for s in keep], sequences, per_sequence=per_seq,
+                                      fps=float(fps), attrs=attrs or {})
+    total_frames = int(motion.num_frames)
+    weights = motion.lengths.astype(np.float64)
+    summary = {
+        "sequences": len(keep), "frames": total_frames, "dropped_non_finite": dropped,
+        "zero_termination_share": float(np.mean(per_seq["terminations"] == 0)),
+        "terminations": int(per_seq["terminations"].sum()),
+        "diverged": int(per_seq["diverged"].sum()),
+        "falls_per_minute": float(per_seq["terminations"].sum() / (total_frames / fps / 60.0)),
+    }
+    for k in ("tracking_mpjpe", "tracking_mpjpe_root_relative", "residual_force",
+              "residual_force_body_weights", "reward", "foot_skating", "ground_penetration", "floating",
+              "jitter", "reference_foot_skating", "reference_ground_penetration", "reference_floating",
+              "reference_jitter"):
+        values = np.array([r[k] for r in per_sequence], dtype=np.float64)
+        ok = np.isfinite(values)
+        summary[k] = float(np.average(values[ok], weights=weights[ok])) if ok.any() else float("nan")
+    return Rollout(motion, summary, per_sequence)
+
+
+def rollout_references(policy: Policy, references, config, *, humanoid, num_envs: int = 32, seed: int = 0,
+                       progress: bool = True) -> Rollout:
+    """Play every reference clip once with ``policy`` under fail-safe resets (module docstring)."""
+    from tqdm.auto import tqdm
+
+    from .batched_env import BatchedImitationEnv
+
+    num_envs = max(1, min(num_envs, len(references)))
+    env = BatchedImitationEnv(references, config, num_envs, seed=seed, humanoid=humanoid, mode="rollout")
+    fps = float(config.env.control_fps)
+    lengths = [len(r) for r in references]
+    J, nq, nv = skeleton.NUM_JOINTS, humanoid.nq, humanoid.nv
+    joints = [np.full((n, J, 3), np.nan) for n in lengths]
+    qpos = [np.full((n, nq), np.nan) for n in lengths]
+    qvel = [np.full((n, nv), np.nan) for n in lengths]
+    wrench = [np.zeros((n, 6)) for n in lengths]
+    reward = [np.zeros(n) for n in lengths]
+
+    def record(td, mask, action=None, rew=None):
+        info = td["info"]
+        seq, frame = info["sequence"].numpy(), info["frame"].numpy()
+        ids = np.flatnonzero(mask & info["active"].numpy())
+        j, q, v = info["joints"].numpy(), info["qpos"].numpy(), info["qvel"].numpy()
+        w = _wrench_of(env, action) if action is not None else None
+        for i in ids:
+            s, f = int(seq[i]), int(frame[i])
+            if f >= lengths[s]:
+                continue
+            joints[s][f], qpos[s][f], qvel[s][f] = j[i], q[i], v[i]
+            if w is not None:
+                wrench[s][f], reward[s][f] = w[i], rew[i]
+
+    started = time.perf_counter()
+    bar = tqdm(total=sum(lengths), unit="frame", desc="rollout", disable=not progress, mininterval=1.0)
+    td = env.reset()
+    record(td, np.ones(num_envs, dtype=bool))
+    with torch.no_grad():
+        while not env.finished:
+            td["action"] = policy(td["observation"])
+            out, td = env.step_and_maybe_reset(td)
+            nxt = out["next"]
+            record(nxt, np.ones(num_envs, dtype=bool), out["action"].numpy(), nxt["reward"].numpy()[:, 0])
+            done = nxt["done"].numpy()[:, 0]
+            if done.any():
+                record(td, done)
+            bar.update(int(nxt["info", "active"].sum()))
+    bar.close()
+    missing = [references[s].name for s in range(len(references)) if np.isnan(qpos[s]).any()]
+    names = [r.name for r in references]
+    ref_joints = [np.asarray(r.joints) for r in references]
+    result = _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, env.terminations.copy(),
+                     env.diverged.copy(), _body_weight(env))
+    result.summary["seconds"] = time.perf_counter() - started
+    result.summary["incomplete"] = missing
+    return result
+
+
+def rollout_round0(policy: Policy, config, *, humanoid, num_sequences: int, seed: int = 0,
+                   min_frames: int = 30, fall_trim: int = 15, progress: bool = True) -> Rollout:
+    """Follow ``num_sequences`` seeded random root paths once each (module docstring).
+
+    The summary adds ``path_distance`` (mean horizontal distance of the root to its target
+    path, m) and ``falls_per_minute`` over all simulated frames (before trimming).
+    """
+    from tqdm.auto import tqdm
+
+    from .batched_env import BatchedImitationEnv
+
+    env = BatchedImitationEnv(None, config, num_sequences, seed=seed, humanoid=humanoid, mode="train")
+    fps = float(config.env.control_fps)
+    td = env.reset()
+    bank = env.bank
+    N = num_sequences
+    L = int(bank.seq_length.max())
+    target_qpos = np.stack([bank.qpos[bank.index(np.full(L, i), np.arange(L))] for i in range(N)])
+    target_joints = np.stack([bank.joints[bank.index(np.full(L, i), np.arange(L))] for i in range(N)])
+    J = skeleton.NUM_JOINTS
+    joints = np.full((N, L, J, 3), np.nan)
+    qpos = np.full((N, L, humanoid.nq), np.nan)
+    qvel = np.full((N, L, humanoid.nv), np.nan)
+    wrench = np.zeros((N, L, 6))
+    reward = np.zeros((N, L))
+    length = np.zeros(N, dtype=np.int64)
+    fell = np.zeros(N, dtype=bool)
+    running = np.ones(N, dtype=bool)
+    diverged = np.zeros(N, dtype=np.int64)
+
+    def put(td, ids, action=None, rew=None):
+        info = td["info"]
+        f = info["frame"].numpy()
+        for i in ids:
+            t = int(f[i])
+            joints[i, t], qpos[i, t], qvel[i, t] = info["joints"][i].numpy(), info["qpos"][i].numpy(), \
+                info["qvel"][i].numpy()
+            if action is not None:
+                wrench[i, t], reward[i, t] = action[i], rew[i]
+            length[i] = t + 1
+
+    started = time.perf_counter()
+    put(td, range(N))
+    bar = tqdm(total=N * L, unit="frame", desc="round-0 rollout", disable=not progress, mininterval=1.0)
+    with torch.no_grad():
+        while running.any():
+            td["action"] = policy(td["observation"])
+            out, td = env.step_and_maybe_reset(td)
+            nxt = out["next"]
+            ids = np.flatnonzero(running)
+            w = _wrench_of(env, out["action"].numpy())
+            put(nxt, ids, w, nxt["reward"].numpy()[:, 0])
+            diverged[ids] += nxt["info", "diverged"].numpy()[ids]
+            done = nxt["done"].numpy()[:, 0]
+            fell |= running & nxt["terminated"].numpy()[:, 0]
+            running &= ~done
+            bar.update(len(ids))
+    bar.close()
+    simulated = int(length.sum())
+    distance = np.concatenate([np.linalg.norm(qpos[i, :length[i], :2] - target_qpos[i, :length[i], :2], axis=-1)
+                               for i in range(N)])
+    keep_len = np.where(fell, length - fall_trim, length)
+    ok = keep_len >= min_frames
+    names = [f"round0_{seed}_{i:04d}" for i in range(N) if ok[i]]
+    idx = np.flatnonzero(ok)
+    cut = lambda a: [a[i, :keep_len[i]] for i in idx]  # noqa: E731
+    result = _finish(names, fps, cut(joints), cut(qpos), cut(qvel), cut(target_joints), cut(wrench), cut(reward),
+                     fell[idx].astype(np.int64), diverged[idx], _body_weight(env),
+                     extra_frames={"target_root": cut(target_qpos[:, :, :3])})
+    result.summary.update({
+        "paths": N, "simulated_frames": simulated, "falls": int(fell.sum()),
+        "falls_per_minute": float(fell.sum() / (simulated / fps / 60.0)),
+        "path_distance": float(distance.mean()),
+        "too_short_after_fall": int((~ok).sum()),
+        "seconds": time.perf_counter() - started,
+    })
+    return result

@@ -1,0 +1,138 @@
+"""Deterministic rollouts: every frame recorded, fail-safe terminations counted, no NaN stored."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from posetriplet.config import load_config
+from posetriplet.errors import InputError
+from posetriplet.formats.demo import load_demo_mocap
+from posetriplet.humanoid.retarget import references_from_motion_set
+from posetriplet.imitator.imitate import imitate, make_humanoid
+from posetriplet.imitator.rollout import _finish, rollout_references, rollout_round0
+from posetriplet.store import MotionSet, read_store, write_store
+
+CONFIG = load_config("smoke")
+
+
+@pytest.fixture(scope="module")
+def humanoid():
+    return make_humanoid(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return load_demo_mocap("data/deepmimic_h36m17.npz", fps=30.0)
+
+
+@pytest.fixture(scope="module")
+def references(demo, humanoid):
+    clips = demo.select([demo.index("walk"), demo.index("kick"), demo.index("run")])
+    return references_from_motion_set(clips, humanoid, CONFIG.imitator.env.control_fps)
+
+
+def standing_store(humanoid, frames=20) -> MotionSet:
+    joints = humanoid.forward_kinematics(humanoid.standing_qpos())
+    return MotionSet.from_sequences(["stand"], [{"joints_3d": np.repeat(joints[None], frames, 0).astype(np.float32)}],
+                                    fps=30.0)
+
+
+def zero_policy(action_size):
+    return lambda obs: torch.zeros(obs.shape[0], action_size)
+
+
+def shove_policy(humanoid):
+    """Pushes the root sideways with the full residual force: the humanoid is knocked off
+    its reference again and again."""
+    def act(obs):
+        a = torch.zeros(obs.shape[0], humanoid.num_hinges + 6)
+        a[:, humanoid.num_hinges + 1] = 1.0
+        return a
+    return act
+
+
+def test_every_frame_recorded_and_terminations_counted(references, humanoid):
+    result = rollout_references(shove_policy(humanoid), references, CONFIG.imitator, humanoid=humanoid,
+                                num_envs=2, progress=False)
+    motion = result.motion
+    assert motion.names == [r.name for r in references]
+    np.testing.assert_array_equal(motion.lengths, [len(r) for r in references])
+    assert not result.summary["incomplete"]
+    terminations = motion.sequences["terminations"]
+    assert (terminations > 0).all()
+    # A fail-safe reset puts the humanoid exactly in the reference state of that frame, so the
+    # frames where simulation == reference are the first one plus one per termination.
+    for i, ref in enumerate(references):
+        sim = motion.split("joints_3d")[i]
+        exact = np.linalg.norm(sim - ref.joints, axis=-1).max(-1) < 1e-4
+        assert exact[0]
+        assert motion.sequences["diverged"][i] == 0
+        assert exact[1:].sum() == terminations[i], (ref.name, exact[1:].sum(), terminations[i])
+    # pushing with 1.5 body weights: the residual force metric sees it
+    assert result.summary["residual_force_body_weights"] == pytest.approx(1.5, rel=1e-3)
+    np.testing.assert_allclose(np.abs(motion.frames["residual_wrench"][:, 1]).max(),
+                               1.5 * humanoid.total_mass * humanoid.gravity, rtol=1e-4)
+
+
+def test_rollout_is_deterministic(references, humanoid):
+    a = rollout_references(zero_policy(humanoid.num_hinges + 6), references, CONFIG.imitator, humanoid=humanoid,
+                           num_envs=3, progress=False)
+    b = rollout_references(zero_policy(humanoid.num_hinges + 6), references, CONFIG.imitator, humanoid=humanoid,
+                           num_envs=2, progress=False)
+    np.testing.assert_allclose(a.motion.frames["qpos"], b.motion.frames["qpos"], atol=1e-9)
+    np.testing.assert_array_equal(a.motion.sequences["terminations"], b.motion.sequences["terminations"])
+
+
+def test_nan_actions_never_reach_the_motion(references, humanoid, tmp_path):
+    nan = lambda obs: torch.full((obs.shape[0], humanoid.num_hinges + 6), float("nan"))  # noqa: E731
+    result = rollout_references(nan, references[:1], CONFIG.imitator, humanoid=humanoid, num_envs=1,
+                                progress=False)
+    for name, arr in result.motion.frames.items():
+        assert np.isfinite(arr).all(), name
+    write_store(tmp_path / "ok.zarr", result.motion)
+
+
+def test_non_finite_sequences_are_dropped_not_stored(tmp_path):
+    T, nq, nv = 6, 36, 35
+    good = np.zeros((T, 17, 3))
+    bad = good.copy()
+    bad[3, 2, 1] = np.nan
+    out = _finish(["good", "bad"], 30.0, [good, bad], [np.zeros((T, nq))] * 2, [np.zeros((T, nv))] * 2,
+                  [good, good], [np.zeros((T, 6))] * 2, [np.zeros(T)] * 2, np.zeros(2, int), np.zeros(2, int), 700.0)
+    assert out.motion.names == ["good"] and out.summary["dropped_non_finite"] == ["bad"]
+    write_store(tmp_path / "s.zarr", out.motion)
+    assert read_store(tmp_path / "s.zarr").names == ["good"]
+    with pytest.raises(FloatingPointError):
+        _finish(["bad"], 30.0, [bad], [np.zeros((T, nq))], [np.zeros((T, nv))], [good], [np.zeros((T, 6))],
+                [np.zeros(T)], np.zeros(1, int), np.zeros(1, int), 700.0)
+
+
+def test_round0_rollout_follows_paths(humanoid):
+    result = rollout_round0(zero_policy(humanoid.num_hinges + 6), CONFIG.imitator, humanoid=humanoid,
+                            num_sequences=3, seed=0, min_frames=5, fall_trim=5, progress=False)
+    s = result.summary
+    assert s["paths"] == 3 and s["simulated_frames"] > 3
+    # a fall ends a sequence: it is kept (one termination) or dropped as too short
+    assert s["falls"] == int(result.motion.sequences["terminations"].sum()) + s["too_short_after_fall"]
+    assert set(result.motion.sequences["terminations"]) <= {0, 1}
+    assert s["path_distance"] >= 0 and np.isfinite(s["falls_per_minute"])
+    assert "target_root" in result.motion.frames
+
+
+def test_keep_clean_only(demo, humanoid, tmp_path):
+    # one clip a standing humanoid holds without help, one it cannot (a backflip)
+    backflip = demo.select([demo.index("backflip")])
+    clips = MotionSet.concatenate([standing_store(humanoid), MotionSet(
+        backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)])
+    from posetriplet.config import load_config as load
+    config = load("smoke", {"ppo": {"budget": {"total_frames": 128}}})
+    kept = imitate(clips, config, keep_clean_only=True, progress=False, policy_out=tmp_path / "p.pt")
+    assert kept.motion.names == ["stand"]
+    assert kept.metrics["rolled_out_sequences"] == 2 and kept.metrics["kept_sequences"] == 1
+    assert (kept.motion.sequences["terminations"] == 0).all()
+    only_flip = MotionSet(backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)
+    rollout_only = load("smoke", {"ppo": {"budget": {"total_frames": 0}}})
+    with pytest.raises(InputError, match="without a termination"):
+        imitate(only_flip, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
