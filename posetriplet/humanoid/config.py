@@ -13,8 +13,10 @@ class HumanoidConfig:
     """16 bone lengths in ``skeleton.BONES`` order (metres); ``None``: the demo data's subject."""
     body_mass: float | None = None
     """Total mass in kg; ``None``: 22 kg/m^2 times the squared standing height."""
-    timestep: float = 1.0 / 300.0
-    """Physics timestep in seconds (1/300 s measured stable with the root wrench; 1/150 s was not)."""
+    timestep: float = 1.0 / 150.0
+    """Physics timestep (s). Measured (``benchmarks/imitator_baseline.py``): with implicit
+    servo damping, 1/150 s tracks as well as 1/300-1/600 s and never diverged under random
+    actions; 1/60 s diverged on dance_a."""
     integrator: str = "implicitfast"
     """MuJoCo integrator: implicit damping keeps the stiff PD servos stable at this timestep."""
     solver_iterations: int = 20

@@ -136,6 +136,7 @@ class BatchedImitationEnv(EnvBase):
         self.diverged = np.zeros(S, dtype=np.int64)
         self.num_diverged = 0
         self._queue = 0
+        self._obs = None
         self._make_specs()
         self._set_seed(seed)
 
@@ -229,8 +230,12 @@ class BatchedImitationEnv(EnvBase):
             ids = np.flatnonzero(mask)
         self._new_episode(ids)
         false = np.zeros(self.num_envs, dtype=bool)
-        obs = self.task.observe(self._qpos, self._qvel, self._joints(), self.seq, self.frame)
-        return self._output(obs, None, None, false, false, false, false, reset=True)
+        if self._obs is None or len(ids) == self.num_envs:
+            self._obs = self.task.observe(self._qpos, self._qvel, self._joints(), self.seq, self.frame)
+        else:  # only the reset envs changed
+            self._obs[ids] = self.task.observe(self._qpos[ids], self._qvel[ids], self._joints()[ids],
+                                               self.seq[ids], self.frame[ids])
+        return self._output(self._obs, None, None, false, false, false, false, reset=True)
 
     def _step(self, tensordict):
         action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
@@ -277,17 +282,18 @@ class BatchedImitationEnv(EnvBase):
         else:
             truncated = (last | (self.steps >= self.config.env.max_episode_steps)) & ~terminated
         self.prev_joints = joints.copy()
-        obs = task.observe(qpos, qvel, joints, self.seq, self.frame)
-        return self._output(obs, reward, terms, terminated, truncated, failed, fail_safe)
+        self._obs = task.observe(qpos, qvel, joints, self.seq, self.frame)
+        return self._output(self._obs, reward, terms, terminated, truncated, failed, fail_safe)
 
     def _output(self, obs, reward, terms, terminated, truncated, diverged, fail_safe, reset=False):
         N, dev = self.num_envs, self.device
-        f32 = lambda x: torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=dev)  # noqa: E731
+        def f32(x):  # numpy casts faster than torch.as_tensor(dtype=...)
+            return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(dev)
         done = terminated | truncated
         info = TensorDict({
             "joints": f32(self._joints()),
-            "qpos": torch.as_tensor(self._qpos.copy(), dtype=torch.float64, device=dev),
-            "qvel": torch.as_tensor(self._qvel.copy(), dtype=torch.float64, device=dev),
+            "qpos": torch.from_numpy(self._qpos.copy()).to(dev),
+            "qvel": torch.from_numpy(self._qvel.copy()).to(dev),
             "sequence": torch.as_tensor(np.where(self.round0, -1, self.seq), device=dev),
             "frame": torch.as_tensor(self.frame.copy(), device=dev),
             "fail_safe": torch.as_tensor(fail_safe, device=dev),

@@ -218,36 +218,26 @@ class ImitationTask:
 
     # -- observation -----------------------------------------------------------------------
     def observe(self, qpos, qvel, joints, seq, frame) -> np.ndarray:
-        N = len(qpos)
+        N, W = len(qpos), len(self.window)
         rot = quat_to_mat(qpos[:, 3:7])
-        yaw = heading_of(rot)
-        inv = np.swapaxes(yaw_matrix(yaw), 1, 2)  # world -> heading frame
+        inv = np.swapaxes(yaw_matrix(heading_of(rot)), 1, 2)  # world -> heading frame
         root = qpos[:, 0:3]
-        local_rot = inv @ rot
-        ang_world = np.einsum("nij,nj->ni", rot, qvel[:, 3:6])
-        parts = [
-            qpos[:, 2:3],
-            local_rot[:, :, :2].reshape(N, 6),
-            qpos[:, 7:],
-            0.1 * qvel[:, 6:],
-            np.einsum("nij,nj->ni", inv, qvel[:, 0:3]),
-            np.einsum("nij,nj->ni", inv, ang_world),
-            np.einsum("nij,nkj->nki", inv, joints - root[:, None]).reshape(N, -1),
-        ]
-        has_pose = None
-        for k in self.window:
-            i = self.bank.index(seq, frame + k)
-            pose = self.bank.has_pose[i][:, None]
-            has_pose = pose if has_pose is None else has_pose
-            ref_root = self.bank.qpos[i, 0:3]
-            parts += [
-                np.einsum("nij,nj->ni", inv, ref_root - root),
-                (inv @ self.bank.rot[i])[:, :, :2].reshape(N, 6),
-                self.bank.qpos[i, 7:] * pose,
-                np.einsum("nij,nkj->nki", inv, self.bank.joints[i] - ref_root[:, None]).reshape(N, -1) * pose,
-            ]
-        parts.append(has_pose)
-        return np.concatenate(parts, axis=1)
+        # Vectors of the current state, rotated into the heading frame in one product.
+        vectors = np.concatenate([qvel[:, None, 0:3], (rot @ qvel[:, 3:6, None]).transpose(0, 2, 1),
+                                  joints - root[:, None]], axis=1) @ np.swapaxes(inv, 1, 2)
+        proprio = [qpos[:, 2:3], (inv @ rot)[:, :, :2].reshape(N, 6), qpos[:, 7:],
+                   0.1 * qvel[:, 6:], vectors.reshape(N, -1)]
+        b = self.bank
+        i = b.index(np.repeat(seq, W), (frame[:, None] + self.window[None]).reshape(-1)).reshape(N, W)
+        pose = b.has_pose[i][..., None]                                   # (N, W, 1)
+        ref_root = b.qpos[i, 0:3]                                         # (N, W, 3)
+        ref_vectors = np.concatenate([(ref_root - root[:, None])[:, :, None],
+                                      b.joints[i] - ref_root[:, :, None]], axis=2)  # (N, W, 18, 3)
+        ref_vectors = ref_vectors @ np.swapaxes(inv, 1, 2)[:, None]
+        ref_rot = (inv[:, None] @ b.rot[i])[..., :2].reshape(N, W, 6)
+        window = np.concatenate([ref_vectors[:, :, 0], ref_rot, b.qpos[i, 7:] * pose,
+                                 ref_vectors[:, :, 1:].reshape(N, W, -1) * pose], axis=2)
+        return np.concatenate(proprio + [window.reshape(N, -1), pose[:, 0]], axis=1)
 
     # -- reward and termination -----------------------------------------------------------
     def reward_terms(self, qpos, qvel, joints, prev_joints, action, seq, frame) -> np.ndarray:

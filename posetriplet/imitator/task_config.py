@@ -36,7 +36,7 @@ class EnvConfig:
 
     control_fps: float = 30.0
     """Control (and reference) rate; references are resampled to it."""
-    substeps: int = 10
+    substeps: int = 5
     """Physics steps per control step; ``substeps * humanoid.timestep`` must be ``1/control_fps``."""
     window: tuple[int, ...] = (-2, -1, 1, 2, 4, 8)
     """Reference frames in the observation, as offsets from the current frame."""
