@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+import torch
+from torchrl.envs import DMControlWrapper
+from torchrl.envs.utils import check_env_specs
+
+from posetriplet.imitator.batched_env import BatchedImitationEnv
+from posetriplet.imitator.dmc_env import make_dmc_env
+
+
+def test_dm_control_driver_specs(refs, config, humanoid):
+    env = DMControlWrapper(make_dmc_env(refs, config, seed=0, humanoid=humanoid))
+    check_env_specs(env)
+    assert env.observation_spec["observation"].shape[-1] == BatchedImitationEnv(
+        refs, config, 1, humanoid=humanoid).observation_size
+
+
+@pytest.mark.parametrize("with_refs, mode", [(True, "train"), (False, "train"), (True, "rollout")])
+def test_drivers_agree_step_for_step(refs, config, humanoid, with_refs, mode):
+    references = refs if with_refs else None
+    batched = BatchedImitationEnv(references, config, 1, seed=3, mode=mode, humanoid=humanoid)
+    dm = make_dmc_env(references, config, seed=3, mode=mode, humanoid=humanoid)
+    td, ts = batched.reset(), dm.reset()
+    assert np.array_equal(td["observation"][0].numpy(), ts.observation["observation"])
+    rng = np.random.default_rng(1)
+    amplitude = 1.0 if mode == "rollout" else 0.3  # rollout: force some fail-safe resets
+    episodes_ended = 0
+    for step in range(45):
+        action = (amplitude * rng.uniform(-1, 1, batched.action_size)).astype(np.float32)
+        out = batched.step(td.set("action", torch.from_numpy(action[None])))["next"]
+        ts = dm.step(action.astype(np.float64))
+        np.testing.assert_allclose(out["observation"][0].numpy(), ts.observation["observation"], atol=1e-5)
+        assert out["reward"].item() == pytest.approx(ts.reward, abs=1e-6)
+        assert out["done"].item() == ts.last()
+        if ts.last():
+            assert out["terminated"].item() == (ts.discount == 0.0)
+            episodes_ended += 1
+            # As a collector does: a partial reset (a full one restarts the rollout queue).
+            td = batched.reset(out.set("_reset", torch.ones(1, 1, dtype=torch.bool)))
+            ts = dm.reset()
+            assert np.array_equal(td["observation"][0].numpy(), ts.observation["observation"])
+        else:
+            td = out
+    if mode == "rollout":
+        assert batched.terminations.sum() == dm.task.terminations.sum() > 0

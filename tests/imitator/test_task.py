@@ -1,0 +1,154 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from posetriplet import skeleton
+from posetriplet.errors import InputError
+from posetriplet.humanoid.retarget import ReferenceMotion
+from posetriplet.imitator.task import (TERM_NAMES, ImitationTask, ImitatorConfig, ReferenceBank,
+                                       quat_to_mat, yaw_matrix)
+
+
+@pytest.fixture(scope="module")
+def task(humanoid, config, refs):
+    return ImitationTask(humanoid, config, ReferenceBank(refs, humanoid, 30.0))
+
+
+def perfect_state(task, seq, frame):
+    qpos, qvel = task.reference_state(seq, frame)
+    joints = task.bank.joints[task.bank.index(seq, frame)]
+    return qpos, qvel, joints, task.previous_joints(seq, frame)
+
+
+def test_perfect_tracking_scores_exactly_one(task):
+    seq, frame = np.array([0, 1, 2, 0]), np.array([1, 5, 10, 20])
+    qpos, qvel, joints, prev = perfect_state(task, seq, frame)
+    action = np.zeros((4, task.action_size))
+    action[:, :task.num_hinges] = 0.7  # joint residuals are not penalised
+    terms = task.reward_terms(qpos, qvel, joints, prev, action, seq, frame)
+    assert terms.shape == (4, len(TERM_NAMES))
+    assert np.allclose(terms, 1.0, atol=1e-9)
+    assert np.allclose(task.reward(terms), 1.0)
+    assert not task.terminated(qpos, joints, seq, frame).any()
+
+
+def term(task, state, name, action=None, seq=np.array([0]), frame=np.array([10])):
+    qpos, qvel, joints, prev = state
+    a = np.zeros((1, task.action_size)) if action is None else action
+    return task.reward_terms(qpos, qvel, joints, prev, a, seq, frame)[0, TERM_NAMES.index(name)]
+
+
+def test_each_term_is_exp_of_its_squared_distance(task, config):
+    k = config.reward.scales
+    seq, frame = np.array([0]), np.array([10])
+    qpos, qvel, joints, prev = perfect_state(task, seq, frame)
+    up = qpos.copy()
+    up[:, 2] += 0.1
+    assert term(task, (up, qvel, joints + [0, 0, 0.1], prev), "root_height") == pytest.approx(np.exp(-k.root_height * 0.01))
+    bent = qpos.copy()
+    bent[:, 7 + 3] += 0.3  # r_shin_y
+    assert term(task, (bent, qvel, joints, prev), "pose") == pytest.approx(np.exp(-k.pose * 0.09))
+    fast = qvel.copy()
+    fast[:, 0] += 0.5
+    assert term(task, (qpos, fast, joints, prev), "linear_velocity") == pytest.approx(np.exp(-k.linear_velocity * 0.25))
+    side = qpos.copy()
+    side[:, 1] += 0.2
+    assert term(task, (side, qvel, joints, prev), "root_position") == pytest.approx(np.exp(-k.root_position * 0.04))
+    action = np.zeros((1, task.action_size))
+    action[0, task.num_hinges + 1] = 0.5
+    assert term(task, (qpos, qvel, joints, prev), "residual_force", action) == pytest.approx(np.exp(-k.residual_force * 0.25))
+    skate = prev.copy()
+    skate[:, skeleton.FEET[0], 0] -= 0.01  # right foot moved 1 cm more than the reference
+    assert term(task, (qpos, qvel, joints, skate), "foot_velocity") == pytest.approx(np.exp(-k.foot_velocity * 0.09))
+    # Moving a hand changes the end-effector term and nothing that does not depend on it.
+    hand = joints.copy()
+    hand[:, skeleton.HANDS[0]] += [0.0, 0.0, 0.1]
+    assert term(task, (qpos, qvel, hand, prev), "end_effector") == pytest.approx(np.exp(-k.end_effector * 0.01))
+    assert term(task, (qpos, qvel, hand, prev), "pose") == pytest.approx(1.0)
+
+
+def test_reward_is_a_normalised_weighted_sum(task):
+    assert task.weights.sum() == pytest.approx(1.0)
+    terms = np.random.default_rng(0).random((5, len(TERM_NAMES)))
+    r = task.reward(terms)
+    assert np.all((r >= terms.min(1) - 1e-12) & (r <= terms.max(1) + 1e-12))
+
+
+def test_round0_weights_ignore_the_pose(humanoid, config, refs):
+    t = ImitationTask(humanoid, config, ReferenceBank(refs, humanoid, 30.0), round0=True)
+    for name in ("pose", "velocity", "end_effector", "foot_relative", "foot_velocity"):
+        assert t.weights[TERM_NAMES.index(name)] == 0.0
+    assert t.weights[TERM_NAMES.index("root_position")] > 0
+
+
+def test_termination_on_head_drop_and_deviation(task):
+    seq, frame = np.array([0, 0, 0]), np.array([10, 10, 10])
+    qpos, qvel, joints, _ = perfect_state(task, seq, frame)
+    joints = joints.copy()
+    joints[1, skeleton.HEAD, 2] -= 0.5
+    joints[2] += [0.6, 0.0, 0.0]
+    assert task.terminated(qpos, joints, seq, frame).tolist() == [False, True, True]
+
+
+def test_observation_is_invariant_to_heading(task):
+    seq, frame = np.array([0, 2]), np.array([3, 12])
+    qpos, qvel, joints, _ = perfect_state(task, seq, frame)
+    qpos = qpos.copy()
+    qpos[:, 0] += 0.05  # some tracking error, so relative terms are not zero
+    obs = task.observe(qpos, qvel, joints, seq, frame)
+    assert obs.shape == (2, task.observation_size) and np.isfinite(obs).all()
+    # Turn the whole world (state and references) about the vertical through the origin.
+    rot = yaw_matrix(np.array(1.1))
+    b = task.bank
+    saved = b.qpos.copy(), b.joints.copy(), b.rot.copy()
+    try:
+        b.joints[:] = b.joints @ rot.T
+        b.qpos[:, 0:3] = b.qpos[:, 0:3] @ rot.T
+        b.rot[:] = rot @ b.rot
+        turned_q = qpos.copy()
+        turned_q[:, 0:3] = qpos[:, 0:3] @ rot.T
+        from scipy.spatial.transform import Rotation
+        turned_rot = rot @ quat_to_mat(qpos[:, 3:7])
+        turned_q[:, 3:7] = Rotation.from_matrix(turned_rot).as_quat()[:, [3, 0, 1, 2]]
+        turned_v = qvel.copy()
+        turned_v[:, 0:3] = qvel[:, 0:3] @ rot.T  # angular velocity is local: unchanged
+        turned = task.observe(turned_q, turned_v, joints @ rot.T, seq, frame)
+    finally:
+        b.qpos[:], b.joints[:], b.rot[:] = saved
+    assert np.allclose(obs, turned, atol=1e-9)
+
+
+def test_control_targets_and_heading_frame_wrench(task, humanoid):
+    seq, frame = np.array([0]), np.array([4])
+    qpos, _, _, _ = perfect_state(task, seq, frame)
+    action = np.zeros((1, task.action_size))
+    action[0, task.num_hinges] = 0.5  # forward force in the heading frame
+    target, wrench = task.control(action, qpos, seq, frame)
+    i = task.bank.index(seq, frame + 1)
+    expected = np.clip(task.bank.qpos[i, 7:] + humanoid.kv / humanoid.kp * task.bank.qvel[i, 6:],
+                       humanoid.hinge_range[:, 0], humanoid.hinge_range[:, 1])
+    assert np.allclose(target, expected)
+    heading = quat_to_mat(qpos[:, 3:7])[0, :, 0]
+    heading[2] = 0.0
+    heading /= np.linalg.norm(heading)
+    assert np.allclose(wrench[0, :3], 0.5 * task.wrench_scale[0] * heading)
+    assert np.allclose(wrench[0, 3:], 0.0)
+
+
+def test_config_and_reference_validation(humanoid, config, refs):
+    bad = dataclasses.replace(config, env=dataclasses.replace(config.env, substeps=7))
+    with pytest.raises(InputError, match="substeps"):
+        bad.validate()
+    r = refs[0]
+    nan = ReferenceMotion("nan", r.qpos.copy(), r.qvel, r.joints, 30.0)
+    nan.qpos[3, 9] = np.nan
+    with pytest.raises(InputError, match="non-finite qpos"):
+        ReferenceBank([nan], humanoid, 30.0)
+    with pytest.raises(InputError, match="fps"):
+        ReferenceBank([ReferenceMotion("x", r.qpos, r.qvel, r.joints, 60.0)], humanoid, 30.0)
+    with pytest.raises(InputError, match="another humanoid"):
+        ReferenceBank([ReferenceMotion("x", r.qpos[:, :30], r.qvel, r.joints, 30.0)], humanoid, 30.0)
+    with pytest.raises(InputError, match="weights"):
+        zero = dataclasses.replace(config.reward, weights=type(config.reward.weights)(**{n: 0.0 for n in TERM_NAMES}))
+        ImitationTask(humanoid, dataclasses.replace(config, reward=zero), ReferenceBank(refs, humanoid, 30.0))
