@@ -78,13 +78,13 @@ JOINT_BODY: tuple[str, ...] = (
 # (acrobatics included) must fit inside them.
 _RANGES = {
     "thigh": {"y": (-160, 60), "x": (-60, 100), "z": (-90, 90)},
-    "shin": {"y": (-10, 165)},
+    "shin": {"y": (-20, 165)},
     "foot": {"y": (-60, 60), "x": (-40, 40)},
-    "abdomen": {"y": (-100, 60), "x": (-60, 60), "z": (-70, 70)},
+    "abdomen": {"y": (-100, 90), "x": (-60, 60), "z": (-70, 70)},
     "thorax": {"y": (-30, 30), "x": (-30, 30), "z": (-30, 30)},
     "head": {"y": (-80, 80), "x": (-60, 60), "z": (-90, 90)},
-    "upper_arm": {"y": (-200, 120), "x": (-60, 200), "z": (-120, 120)},
-    "forearm": {"y": (-10, 165)},
+    "upper_arm": {"y": (-210, 150), "x": (-60, 200), "z": (-150, 150)},
+    "forearm": {"y": (-20, 165)},
 }
 
 #: Servo stiffness kp (N m / rad) per body kind, for a 70 kg subject (scaled by mass).

@@ -224,9 +224,15 @@ def retarget(joints: np.ndarray, humanoid: Humanoid, report: dict | None = None)
             rel = np.swapaxes(R[parent], 1, 2) @ R[body]
             q[:, cols] = _euler(rel, order, lo_all[cols], hi_all[cols])
     lo, hi = lo_all, hi_all
-    clamped = int(np.sum((q < lo - 1e-9) | (q > hi + 1e-9)))
+    outside = (q < lo - 1e-9) | (q > hi + 1e-9)
+    # The ankle angles are a heuristic (feet are unobserved), clamped by design: not counted.
+    counted = np.array([not name.split("_")[1] == "foot" for name in humanoid.hinge_names])
     if report is not None:
-        report["clamped"] = report.get("clamped", 0) + clamped
+        report["clamped"] = report.get("clamped", 0) + int(outside[:, counted].sum())
+        by_hinge = report.setdefault("clamped_by_hinge", {})
+        for i in np.flatnonzero(outside[:, counted].any(0)):
+            name = str(np.array(humanoid.hinge_names)[counted][i])
+            by_hinge[name] = by_hinge.get(name, 0) + int(outside[:, counted][:, i].sum())
     qpos[:, 7:] = np.clip(q, lo, hi)
     return qpos
 
