@@ -5,3 +5,6 @@ ppo:
   network: {hidden: [256, 256]}
   optim: {epochs: 4, minibatch_size: 1024}
   budget: {total_frames: 2000000}
+imitator:
+  # 1/150 s physics x 5 substeps = 30 Hz control (measured stable, benchmarks/imitator_baseline.py).
+  env: {num_threads: 2, max_episode_steps: 300}

@@ -8,3 +8,6 @@ ppo:
 imitate:
   rollout_envs: 8
   round0_sequences: 4
+imitator:
+  env: {num_threads: 1, max_episode_steps: 60}
+  trajectory: {seconds: 3.0}
