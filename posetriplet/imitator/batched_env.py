@@ -60,7 +60,18 @@ Modes:
 
 Attributes: ``observation_size``, ``action_size``, ``humanoid``, ``reward_term_names``,
 ``terminations`` (per sequence), ``diverged`` (per sequence, simulation blow-ups),
-``num_diverged`` (total).
+``num_diverged`` (total), ``task`` (the :class:`~.task.ImitationTask`), ``bank`` (the
+references, :class:`~.task.ReferenceBank`), ``seq``/``frame`` (numpy, per env).
+
+A full ``reset()`` (no ``"_reset"`` key) in rollout mode restarts the clip queue and the
+counters; a collector's partial resets (``"_reset"`` mask) take the next clip.
+
+Performance: physics runs on ``config.env.num_threads`` threads inside
+``mujoco.batch.Batch.step``; observations and rewards are a few dozen numpy calls on the
+whole batch. Run the policy with ``torch.set_num_threads(1)``: torch's spinning OpenMP
+workers otherwise fight the MuJoCo pool for the same cores (measured on 2 cores: the
+2x512 MLP 10x slower and the loop 3x slower). ``benchmarks/imitator_throughput.py``
+measures the loop against raw ``mujoco.rollout``.
 """
 
 from __future__ import annotations
