@@ -43,3 +43,13 @@ def test_drivers_agree_step_for_step(refs, config, humanoid, with_refs, mode):
             td = out
     if mode == "rollout":
         assert batched.terminations.sum() == dm.task.terminations.sum() > 0
+
+
+def test_dm_control_driver_survives_a_diverging_step(refs, config, humanoid):
+    env = make_dmc_env(refs, config, seed=0, humanoid=humanoid)
+    env.reset()
+    env.physics.data.qvel[6:] = 1e9
+    ts = env.step(np.zeros(35))
+    assert ts.last() and ts.discount == 0.0 and ts.reward == 0.0
+    assert np.isfinite(ts.observation["observation"]).all() and np.isfinite(env.physics.data.qpos).all()
+    assert env.task.num_diverged == 1
