@@ -1,6 +1,7 @@
 """Tracking error of the no-learning baseline controller on the demo mocap.
 
-Plays each clip once in rollout mode (fail-safe resets, terminations counted) with
+Also counts simulation blow-ups under random actions at each rate (the stability
+half of choosing the timestep). Plays each clip once in rollout mode (fail-safe resets, terminations counted) with
 :class:`posetriplet.imitator.baseline.BaselinePolicy`, at one or more physics
 timesteps (the control rate stays 30 Hz; substeps = 1 / (30 * timestep)), and with
 PD tracking alone (no root wrench) for contrast. Per clip: global MPJPE (mm) of the
@@ -75,6 +76,18 @@ def evaluate(refs, config, humanoid, policy_kind: str) -> dict:
     return result
 
 
+def random_action_divergences(config, humanoid, refs, envs=32, steps=150) -> int:
+    """Simulation blow-ups under uniformly random actions (what early PPO sends)."""
+    env = BatchedImitationEnv(refs, config, envs, seed=0, mode="train", humanoid=humanoid)
+    gen = torch.Generator().manual_seed(0)
+
+    def policy(td):
+        td["action"] = torch.rand(td.batch_size + (env.action_size,), generator=gen) * 2 - 1
+        return td
+    env.rollout(steps, policy, break_when_any_done=False)
+    return int(env.num_diverged)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/deepmimic_h36m17.npz")
@@ -93,6 +106,10 @@ def main():
             env=dataclasses.replace(base.env, substeps=rate // 30, num_threads=1))
         humanoid = Humanoid(None, config.humanoid)
         refs = [reference_from_joints(data[c], float(fps[c]), humanoid, 30.0, c) for c in args.clips]
+        all_refs = [reference_from_joints(data[c], float(fps[c]), humanoid, 30.0, str(c)) for c in data["clip_names"]]
+        out.setdefault("random_action_divergences", {})[f"{rate}Hz"] = d = random_action_divergences(
+            config, humanoid, all_refs)
+        print(f"{rate} Hz: {d} divergences in 32 envs x 150 steps of random actions (all clips)")
         for kind in ("baseline", "pd_only"):
             if kind == "pd_only" and rate != args.timesteps[0]:
                 continue
