@@ -29,7 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 import numpy as np  # noqa: E402
 
 from posetriplet.humanoid import Humanoid  # noqa: E402
-from posetriplet.humanoid.retarget import mpjpe, retarget  # noqa: E402
+from posetriplet.humanoid.retarget import retarget  # noqa: E402
 
 
 def mink_retarget(humanoid, joints, iterations=30, tolerance=1e-4):

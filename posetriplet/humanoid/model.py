@@ -340,8 +340,8 @@ class Humanoid:
 
     def __init__(self, rest: np.ndarray | None = None, config: HumanoidConfig = HumanoidConfig()):
         if rest is None:
-            lengths = config.bone_lengths or DEFAULT_BONE_LENGTHS
-            rest = rest_pose_from_bone_lengths(lengths) if config.bone_lengths else default_rest_pose()
+            rest = rest_pose_from_bone_lengths(config.bone_lengths) if config.bone_lengths \
+                else default_rest_pose()
         self.rest = np.asarray(rest, dtype=np.float64)
         self.config = config
         self.mjcf_model = build_mjcf(self.rest, config)

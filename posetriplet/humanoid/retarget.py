@@ -13,12 +13,15 @@ The solver is analytic and vectorised over frames (no iterations):
 - feet are unobserved (the ankle is a leaf of H36M-17): the ankle angles keep the sole
   level with the ground, within the ankle's range;
 - relative rotations become hinge angles by intrinsic Euler decomposition in each body's
-  hinge order, unwrapped over time and clamped to the joint ranges (the number of
-  clamped values is reported: it is how "impossible" poses are repaired).
+  hinge order; of the two Euler triples of a rotation (up to turns) the one inside the
+  joint range is taken, the closest to the previous frame on ties, and what is still
+  outside is clamped (counted in the report: it is how "impossible" poses are repaired).
 
-On the demo mocap, retarget -> forward kinematics reproduces the joints to well under
-a millimetre (``benchmarks/retarget.py``). A numerical IK (``mink``) was considered;
-this closed form is exact on rigid input and needs no extra dependency.
+On the demo mocap, retarget -> forward kinematics reproduces the joints to 0.55 mm MPJPE
+at about 0.2 ms per frame (``benchmarks/retarget.py``); a numerical IK with ``mink``
+(differential IK, a QP per iteration) reached about 0.8 mm at about 3 ms per frame on the
+same clips and gets stuck on fast ones, so this closed form was chosen, and it adds no
+dependency.
 
 :func:`sanitize_joints` repairs or rejects bad input before retargeting (NaN frames,
 teleports, wrong units, non-finite values), raising :class:`InputError` with one line.

@@ -271,7 +271,8 @@ class BatchedImitationEnv(EnvBase):
         if failed.any():
             ids = np.flatnonzero(failed)
             self.num_diverged += len(ids)
-            np.add.at(self.diverged, self.seq[ids], 1)
+            # Per-clip counts only for envs playing a clip (not rollout-mode padding).
+            np.add.at(self.diverged, self.seq[ids[self.active[ids]]], 1)
             # Never let a blown-up state reach an observation or a store.
             self._init_from_reference(ids, noise=False)
             joints = self._joints()

@@ -31,7 +31,6 @@ imitation); a control step drives it towards frame ``frame + 1``.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -152,13 +151,6 @@ def _finite_velocity(joints: np.ndarray, fps: float) -> np.ndarray:
 
 
 # --- the task -----------------------------------------------------------------------
-
-@dataclass
-class StepResult:
-    reward: np.ndarray
-    terms: np.ndarray
-    terminated: np.ndarray
-
 
 class ImitationTask:
     """Observations, controls, rewards and termination for a batch of envs."""

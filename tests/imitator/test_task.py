@@ -6,7 +6,7 @@ import pytest
 from posetriplet import skeleton
 from posetriplet.errors import InputError
 from posetriplet.humanoid.retarget import ReferenceMotion
-from posetriplet.imitator.task import (TERM_NAMES, ImitationTask, ImitatorConfig, ReferenceBank,
+from posetriplet.imitator.task import (TERM_NAMES, ImitationTask, ReferenceBank,
                                        quat_to_mat, yaw_matrix)
 
 
