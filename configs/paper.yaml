@@ -10,3 +10,7 @@ imitator:
   # The paper's 450 Hz physics (15 substeps at 30 Hz); all CPUs for the simulation batch.
   humanoid: {timestep: 0.0022222222222222222}
   env: {substeps: 15, num_threads: 0}
+# VideoPose3D's sizes: width 1024, receptive field 243, batch 1024.
+estimator: {channels: 1024, filter_widths: [3, 3, 3, 3, 3]}
+train: {steps: 60000, batch_size: 1024, decay_every: 1000, eval_every: 5000}
+project: {cameras_per_sequence: 8, gan_steps: 5000, window: 81, context: 121, gan_channels: 256}

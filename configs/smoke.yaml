@@ -11,3 +11,6 @@ imitate:
 imitator:
   env: {num_threads: 1, max_episode_steps: 60}
   trajectory: {seconds: 3.0}
+estimator: {channels: 32, filter_widths: [3, 3]}
+train: {steps: 6, batch_size: 16, eval_every: 3}
+project: {cameras_per_sequence: 2, gan_steps: 3, gan_batch_size: 8, gan_channels: 16, window: 16, context: 4}

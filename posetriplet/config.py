@@ -20,8 +20,10 @@ import yaml
 
 from .camera import CameraSamplerConfig
 from .errors import InputError
+from .estimator.config import EstimatorConfig, TrainConfig
 from .imitator.ppo_config import ImitateConfig, PPOConfig
 from .imitator.task_config import ImitatorConfig
+from .projector.config import ProjectConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
@@ -53,6 +55,9 @@ class Config:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     imitate: ImitateConfig = field(default_factory=ImitateConfig)
     imitator: ImitatorConfig = field(default_factory=ImitatorConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    project: ProjectConfig = field(default_factory=ProjectConfig)
 
 
 def _closest(name: str, choices) -> str:

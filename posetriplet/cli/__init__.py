@@ -21,6 +21,7 @@ from ..errors import InputError
 COMMAND_MODULES: tuple[str, ...] = (
     "data",
     "imitator",
+    "estimator",
 )
 
 

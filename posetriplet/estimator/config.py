@@ -1,0 +1,94 @@
+"""Configuration sections of the estimator (torch-free, so ``posetriplet.config`` stays light).
+
+:class:`EstimatorConfig` (architecture, test-time flip, world-frame recovery) is the
+``estimator`` section of :class:`posetriplet.config.Config`, :class:`TrainConfig` the
+``train`` section.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """How ``estimate`` turns camera-frame joints into world-frame motion (see :mod:`.world`)."""
+
+    ankle_height: float | None = None
+    """Height of the ankle joint above the ground in a planted foot, metres; ``None``: the
+    humanoid's (``imitator.humanoid.ankle_height``, 0.055 for the demo subject)."""
+    ground_quantile: float = 0.1
+    """Quantile of the per-frame lowest ankle height taken as the contact height (robust to jumps)."""
+    contact_band: float = 0.05
+    """Frames whose lowest ankle is within this of the contact height count as ground contacts, metres."""
+    min_contact_spread: float = 0.25
+    """Standard deviation (metres) the contacts need along a direction before it is taken as horizontal."""
+    max_plane_tilt_deg: float = 30.0
+    """A contact spread direction is ignored when it tilts more than this out of the guessed horizontal."""
+    initial_up: str = "camera"
+    """First guess of up before the contact refinement: ``camera`` (level camera) or ``torso``."""
+    max_torso_tilt_deg: float = 60.0
+    """Mean torso direction further than this from the camera's up -> use the camera's up instead."""
+    use_extrinsics: bool = True
+    """Use the input's camera extrinsics when it has them (any rotation other than identity
+    or a nonzero translation: identity + zero is what importers store for "unknown");
+    ``False`` always recovers up and ground from the motion."""
+    reset_bone_lengths: bool = True
+    """Rebuild every frame with the humanoid's bone lengths (when the stage provides them)."""
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Architecture of the temporal conv estimator and its test-time behaviour."""
+
+    filter_widths: tuple[int, ...] = (3, 3, 3)
+    """Temporal filter widths (odd); the receptive field is their product (27; 81 = 3^4; 243 = 3^5)."""
+    channels: int = 256
+    """Width of every hidden layer (1024 in the paper; 256 keeps a 2-core CPU busy but not starved)."""
+    dropout: float = 0.25
+    """Dropout probability after every hidden layer (VideoPose3D: 0.25)."""
+    test_flip: bool = True
+    """Average the prediction with that of the left/right-mirrored input at inference."""
+    chunk_frames: int = 8192
+    """Inference runs long sequences in chunks of this many output frames (bounds memory)."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """How camera-frame estimates become world-frame motion (``estimate`` stage)."""
+
+    @property
+    def receptive_field(self) -> int:
+        return math.prod(self.filter_widths)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation of the estimator (``train`` stage and ``train-supervised``)."""
+
+    steps: int = 4000
+    """Optimiser steps (one batch of windows each)."""
+    batch_size: int = 512
+    """Windows per step."""
+    lr: float = 1e-3
+    """Initial Adam learning rate."""
+    lr_decay: float = 0.95
+    """Multiplicative learning-rate decay per ``decay_every`` steps (VideoPose3D: 0.95 per epoch)."""
+    decay_every: int = 200
+    """Steps per learning-rate decay period."""
+    grad_clip: float = 1.0
+    """Maximum gradient norm (0 disables clipping)."""
+    flip_probability: float = 0.5
+    """Probability that a training window is left/right mirrored (0 disables flip augmentation)."""
+    pose_loss: str = "mse"
+    """Root-relative pose loss: ``mse`` or ``mpjpe``."""
+    trajectory_weight: float = 1.0
+    """Weight of the inverse-depth-weighted trajectory loss against the pose loss."""
+    cameras_per_sequence: int = 0
+    """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
+    heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs)."""
+    eval_every: int = 500
+    """Steps between evaluations on the test split, when one is given (0 = only at the end)."""
+    max_seconds: float = 0.0
+    """Wall-clock budget; stops early when exceeded (0 = none). A budget makes the result
+    depend on machine speed, so deterministic runs leave it at 0."""
+    seed: int = 0
+    """Seed of the weight init, window draws, cameras, flips and dropout."""

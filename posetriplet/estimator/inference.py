@@ -1,0 +1,119 @@
+"""Whole-sequence inference with the full-sequence (dilated) form of the estimator.
+
+Every sequence is padded at both ends by ``receptive_field // 2`` copies of its first and
+last frame (edge replication, as VideoPose3D does at test time), so the output has one
+estimate per input frame. The same rule covers sequences shorter than the receptive
+field — even a single frame — which then see mostly replicated frames; training windows
+are clamped the same way (:func:`.data.window_indices`), so the model has seen such ends.
+
+With ``test_flip`` the estimate is averaged with the mirrored estimate of the mirrored
+input (VideoPose3D's test-time augmentation). Long sequences run in chunks of
+``chunk_frames`` outputs with ``receptive_field - 1`` frames of overlap, so memory stays
+bounded and the result equals the unchunked one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .. import skeleton
+from ..errors import InputError
+from .data import flip_keypoints, flip_points, flip_root
+from .model import TemporalModel
+
+
+def pad_edges(slopes: np.ndarray, pad: int) -> np.ndarray:
+    """Edge-replicate ``pad`` frames at both ends of ``(T, ...)``."""
+    return np.concatenate([np.repeat(slopes[:1], pad, 0), slopes, np.repeat(slopes[-1:], pad, 0)])
+
+
+def check_keypoints(slopes: np.ndarray, source=None, name: str | None = None) -> np.ndarray:
+    """Validate one sequence of ray slopes ``(T, 17, 2)``; raises :class:`InputError`."""
+    where = f"sequence {name!r}: " if name else ""
+    slopes = np.asarray(slopes)
+    if slopes.ndim != 3 or slopes.shape[1:] != (skeleton.NUM_JOINTS, 2):
+        raise InputError(source, f"{where}expected keypoints of shape (T, {skeleton.NUM_JOINTS}, 2), "
+                                 f"got {slopes.shape}")
+    if len(slopes) == 0:
+        raise InputError(source, f"{where}zero-length sequence")
+    if not np.isfinite(slopes).all():
+        raise InputError(source, f"{where}keypoints hold NaN or inf values (fill missing joints on import)")
+    return slopes.astype(np.float32)
+
+
+@torch.no_grad()
+def predict(model: TemporalModel, slopes: np.ndarray, test_flip: bool | None = None,
+            chunk_frames: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame pose ``(T, 17, 3)`` (root-relative) and root ``(T, 3)`` of one sequence
+    of ray slopes ``(T, 17, 2)``."""
+    model.eval()
+    device = next(model.parameters()).device
+    test_flip = model.config.test_flip if test_flip is None else test_flip
+    chunk = int(chunk_frames or model.config.chunk_frames)
+    rf = model.receptive_field
+    t = len(slopes)
+    padded = pad_edges(slopes, rf // 2)
+    inputs = [padded, flip_keypoints(padded)] if test_flip else [padded]
+    batch = torch.from_numpy(np.stack(inputs)).to(device)
+    poses, roots = [], []
+    for start in range(0, t, chunk):
+        stop = min(t, start + chunk)
+        pose, root = model(batch[:, start:stop + rf - 1])
+        poses.append(pose)
+        roots.append(root)
+    pose, root = torch.cat(poses, 1), torch.cat(roots, 1)
+    if test_flip:
+        pose = 0.5 * (pose[0] + flip_points(pose[1]))
+        root = 0.5 * (root[0] + flip_root(root[1]))
+    else:
+        pose, root = pose[0], root[0]
+    return pose.cpu().numpy(), root.cpu().numpy()
+
+
+def estimate(model: TemporalModel, slopes: np.ndarray, **kwargs) -> np.ndarray:
+    """Absolute camera-frame joints ``(T, 17, 3)`` of one sequence: pose plus root."""
+    pose, root = predict(model, slopes, **kwargs)
+    return pose + root[:, None, :]
+
+
+def estimate_sequences(model: TemporalModel, sequences: list[np.ndarray], source=None,
+                       names: list[str] | None = None, progress: bool = False, **kwargs) -> list[np.ndarray]:
+    """:func:`estimate` for a list of ray-slope sequences, each validated first."""
+    from tqdm import tqdm
+
+    names = names or [None] * len(sequences)
+    checked = [check_keypoints(s, source, n) for s, n in zip(sequences, names)]
+    return [estimate(model, s, **kwargs) for s in tqdm(checked, desc="estimate", disable=not progress)]
+
+
+def evaluate_motion(model: TemporalModel, motion, source=None, **kwargs) -> dict:
+    """Accuracy of ``model`` on a motion set with 2D input and camera-frame 3D ground truth.
+
+    Returns millimetres, averaged over every frame of every sequence: ``mpjpe`` (P1,
+    root-relative), ``pa_mpjpe`` (P2), ``n_mpjpe``, ``root_error`` (absolute root position,
+    camera frame), and ``per_sequence`` P1/P2.
+    """
+    from .. import metrics
+    from .data import ray_slopes
+
+    if "joints_3d_camera" not in motion.frames:
+        raise InputError(source, "no joints_3d_camera ground truth to evaluate against")
+    slopes = np.split(ray_slopes(motion, source), motion.offsets[1:-1])
+    truth = motion.split("joints_3d_camera")
+    preds = estimate_sequences(model, slopes, source, motion.names, **kwargs)
+    pred_all = np.concatenate(preds).astype(np.float64)
+    true_all = np.concatenate(truth).astype(np.float64)
+    rel_p, rel_t = metrics.root_relative(pred_all), metrics.root_relative(true_all)
+    per_sequence = {}
+    for name, p, t in zip(motion.names, preds, truth):
+        p, t = metrics.root_relative(p.astype(np.float64)), metrics.root_relative(t.astype(np.float64))
+        per_sequence[name] = {"mpjpe": 1000 * float(metrics.mpjpe(p, t)),
+                              "pa_mpjpe": 1000 * float(metrics.pa_mpjpe(p, t))}
+    return {
+        "mpjpe": 1000 * float(metrics.mpjpe(rel_p, rel_t)),
+        "pa_mpjpe": 1000 * float(metrics.pa_mpjpe(rel_p, rel_t)),
+        "n_mpjpe": 1000 * float(metrics.n_mpjpe(rel_p, rel_t)),
+        "root_error": 1000 * float(np.linalg.norm(pred_all[:, 0] - true_all[:, 0], axis=-1).mean()),
+        "per_sequence": per_sequence,
+    }

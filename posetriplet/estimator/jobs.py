@@ -1,0 +1,268 @@
+"""File-to-file entry points of the estimator, shared by the CLI and the DVC stages.
+
+- :func:`train_files` — 2D-3D pair store(s) (``project`` stage) -> checkpoint + metrics;
+- :func:`train_supervised_files` — the supervised "oracle": real 3D mocap seen by fresh
+  heuristic cameras per training window -> checkpoint + metrics;
+- :func:`estimate_files` — 2D store or keypoint npz -> 3D store or npz with both the
+  camera-frame estimate and the world-frame motion for the imitator.
+
+Every output is written atomically and carries provenance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Config, to_dict
+from ..errors import InputError
+from ..store import MotionSet, atomic_path, make_provenance, read_store, write_store
+from .checkpoint import load_checkpoint, save_checkpoint
+from .data import WindowSampler, ray_slopes
+from .inference import estimate_sequences, evaluate_motion
+from .train import TrainResult, build_model, train
+from .world import camera_to_world_motion, has_extrinsics
+
+
+# --- reading inputs -----------------------------------------------------------------------
+
+def load_motion(path: str | Path) -> MotionSet:
+    """A motion store, a keypoint npz (``docs/formats.md``) or the demo mocap npz."""
+    path = Path(path)
+    if path.is_dir():
+        return read_store(path)
+    if not path.exists():
+        raise InputError(path, "no such file or store")
+    if path.suffix == ".npz" and _is_demo_mocap(path):
+        from ..formats.demo import load_demo_mocap
+
+        return load_demo_mocap(path)
+    from ..formats.keypoints import import_keypoints
+
+    return import_keypoints(path)
+
+
+def _is_demo_mocap(path: Path) -> bool:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return "clip_names" in data.files
+    except (zipfile.BadZipFile, ValueError, OSError):
+        return False  # the keypoint importer reports what is wrong with the file
+
+
+def _json(path: str | Path | None, payload: dict) -> None:
+    if path is None:
+        return
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(payload, indent=2, default=float) + "\n")
+
+
+def _evaluator(test: MotionSet | None, source):
+    if test is None:
+        return None
+    return lambda model: {k: v for k, v in evaluate_motion(model, test, source).items() if k != "per_sequence"}
+
+
+def _summary(result: TrainResult, model, test: MotionSet | None, source) -> dict:
+    out = {"steps": result.steps, "seconds": result.seconds, "history": result.history,
+           "macs_per_frame": model.macs_per_frame(), "receptive_field": model.receptive_field}
+    if test is not None:
+        out["test"] = evaluate_motion(model, test, source)
+    return out
+
+
+def _settings(config: Config) -> dict:
+    return {"estimator": to_dict(config.estimator), "train": to_dict(config.train),
+            "camera": to_dict(config.camera), "project": to_dict(config.project), "seed": config.seed}
+
+
+# --- training -----------------------------------------------------------------------------
+
+def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None = None, device=None,
+                     progress: bool = True, source=None) -> tuple[TrainResult, dict]:
+    """Train the estimator on world-frame 3D ``motion`` with a fresh heuristic camera per window."""
+    from ..projector.heuristic import ProjectedWindowSampler
+
+    if "joints_3d" not in motion.frames:
+        raise InputError(source, "no joints_3d (world-frame 3D motion) to train on")
+    est, tc, pc = config.estimator, config.train, config.project
+    rf = est.receptive_field
+
+    def sampler(seed):
+        return ProjectedWindowSampler.from_motion(motion, rf, camera=config.camera, seed=seed,
+                                                  bone_global=pc.bone_global, bone_per_bone=pc.bone_per_bone)
+
+    model = build_model(est, sampler([tc.seed, 1]), tc.seed, device)
+    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress)
+    return result, _summary(result, model, test, "test")
+
+
+def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None, init=None, device=None,
+                progress: bool = True, source=None) -> tuple[TrainResult, dict]:
+    """Train on a 2D-3D pair set (fixed cameras), or — with ``train.cameras_per_sequence > 0``
+    and world ``joints_3d`` in the pairs — on fresh heuristic cameras per window.
+    ``init`` (a checkpoint path) warm-starts from earlier weights and normalisation."""
+    est, tc = config.estimator, config.train
+    if tc.cameras_per_sequence > 0 and "joints_3d" in pairs.frames:
+        from ..projector.heuristic import ProjectedWindowSampler
+
+        def sampler(seed):
+            return ProjectedWindowSampler.from_motion(pairs, est.receptive_field, camera=config.camera, seed=seed)
+    else:
+        def sampler(seed):
+            return WindowSampler.from_motion(pairs, est.receptive_field, seed=seed, source=source)
+    if init is not None:
+        model, _ = load_checkpoint(init, device)
+        if model.config.filter_widths != est.filter_widths or model.config.channels != est.channels:
+            raise InputError(init, f"warm-start checkpoint has filter widths {model.config.filter_widths} and "
+                                   f"{model.config.channels} channels; the config asks for "
+                                   f"{est.filter_widths} and {est.channels}")
+        model.config = dataclasses.replace(model.config, dropout=est.dropout, test_flip=est.test_flip,
+                                           world=est.world, chunk_frames=est.chunk_frames)
+        model.dropout = est.dropout
+    else:
+        model = build_model(est, sampler([tc.seed, 1]), tc.seed, device)
+    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress)
+    return result, _summary(result, model, test, "test")
+
+
+def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, *, test_path=None,
+                init=None, metrics_out=None, round: int | None = None, stage: str = "train",
+                progress: bool = True) -> dict:
+    """:func:`train_pairs` from pair store(s) to a checkpoint (and a metrics JSON)."""
+    sets = [read_store(p) for p in pairs_paths]
+    if not sets:
+        raise InputError(None, "no pair stores to train on")
+    for path, s in zip(pairs_paths, sets):
+        for field in ("joints_2d", "joints_3d_camera"):
+            if field not in s.frames:
+                raise InputError(path, f"no {field}: not a 2D-3D pair store (run the project stage)")
+    common = set.intersection(*(set(s.frames) for s in sets))
+    seqs = set.intersection(*(set(s.sequences) for s in sets))
+    sets = [MotionSet(s.names if len(sets) == 1 else [f"{i}:{n}" for n in s.names], s.lengths,
+                      {k: v for k, v in s.frames.items() if k in common},
+                      {k: v for k, v in s.sequences.items() if k in seqs}, s.sources, s.fps)
+            for i, s in enumerate(sets)]
+    pairs = MotionSet.concatenate(sets)
+    test = read_store(test_path) if test_path is not None else None
+    result, summary = train_pairs(pairs, config, test, init, progress=progress, source=pairs_paths[0])
+    inputs = {f"pairs{i}": p for i, p in enumerate(pairs_paths)}
+    if test_path is not None:
+        inputs["test"] = test_path
+    if init is not None:
+        inputs["init"] = init
+    save_checkpoint(out, result.model, _settings(config), round, result.history,
+                    {"provenance": make_provenance(stage, _settings(config), inputs, round),
+                     "test": summary.get("test")})
+    _json(metrics_out, summary)
+    return summary
+
+
+def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Config, *, test_path=None,
+                           exclude: tuple[str, ...] = (), metrics_out=None, progress: bool = True) -> dict:
+    """The oracle from files: 3D mocap (store, keypoint npz with ``poses_3d`` or the demo
+    mocap npz) minus the ``exclude``\\ d source clips -> checkpoint (+ metrics JSON)."""
+    motion = load_motion(mocap_path)
+    if exclude:
+        unknown = set(exclude) - set(motion.sources)
+        if unknown:
+            raise InputError(mocap_path, f"no clip(s) named {', '.join(sorted(unknown))} to exclude")
+        motion = motion.select(np.array([s not in set(exclude) for s in motion.sources]))
+        if not len(motion):
+            raise InputError(mocap_path, "every clip is excluded")
+    test = load_motion(test_path) if test_path is not None else None
+    start = time.perf_counter()
+    result, summary = train_supervised(motion, config, test, progress=progress, source=mocap_path)
+    summary["wall_seconds"] = time.perf_counter() - start
+    inputs = {"mocap": mocap_path, **({"test": test_path} if test_path is not None else {})}
+    save_checkpoint(out, result.model, _settings(config), None, result.history,
+                    {"provenance": make_provenance("train-supervised", _settings(config), inputs),
+                     "test": summary.get("test"), "excluded_clips": list(exclude)})
+    _json(metrics_out, summary)
+    return summary
+
+
+# --- estimation ---------------------------------------------------------------------------
+
+def humanoid_body(config: Config) -> tuple[np.ndarray, float]:
+    """The humanoid's 16 bone lengths and planted-ankle height (from ``imitator.humanoid``)."""
+    humanoid = config.imitator.humanoid
+    lengths = humanoid.bone_lengths
+    if lengths is None:
+        from ..humanoid.model import DEFAULT_BONE_LENGTHS
+
+        lengths = DEFAULT_BONE_LENGTHS
+    return np.asarray(lengths, dtype=np.float64), float(humanoid.ankle_height)
+
+
+def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=None, source=None,
+                    progress: bool = True) -> MotionSet:
+    """3D of every sequence of a 2D motion set: ``joints_3d_camera`` (camera frame, absolute),
+    ``joints_3d`` (world frame, Z up, feet on the ground, bones reset to ``bone_lengths``),
+    the input's ``joints_2d``/``confidence``, and per-sequence cameras whose extrinsics
+    relate the two frames (the input's when known, else the recovered ones)."""
+    world_config = world_config or model.config.world
+    slopes = np.split(ray_slopes(motion, source), motion.offsets[1:-1])
+    camera_frame = estimate_sequences(model, slopes, source, motion.names, progress=progress)
+    rotations, translations, worlds, ups = [], [], [], []
+    seq = motion.sequences
+    for i, joints in enumerate(camera_frame):
+        r = seq["camera_rotation"][i] if "camera_rotation" in seq else None
+        t = seq["camera_translation"][i] if "camera_translation" in seq else None
+        known = world_config.use_extrinsics and has_extrinsics(r, t)
+        world, r_out, t_out, info = camera_to_world_motion(
+            joints, r if known else None, t if known else None, bone_lengths, world_config)
+        worlds.append(world)
+        rotations.append(r_out)
+        translations.append(t_out)
+        ups.append(info["up"])
+    frames = {"joints_3d_camera": np.concatenate(camera_frame).astype(np.float32),
+              "joints_3d": np.concatenate(worlds).astype(np.float32),
+              "joints_2d": motion.frames["joints_2d"]}
+    if "confidence" in motion.frames:
+        frames["confidence"] = motion.frames["confidence"]
+    sequences = {k: v for k, v in seq.items() if k in ("fps", "camera_intrinsics", "camera_image_size")}
+    sequences["camera_rotation"] = np.stack(rotations)
+    sequences["camera_translation"] = np.stack(translations)
+    attrs = {"up_direction": dict(zip(motion.names, ups))}
+    return MotionSet(list(motion.names), motion.lengths, frames, sequences, list(motion.sources), motion.fps, attrs)
+
+
+def estimate_files(model_path: str | Path, input_path: str | Path, out: str | Path, config: Config | None = None,
+                   *, test_flip: bool | None = None, round: int | None = None, stage: str = "estimate",
+                   progress: bool = True) -> MotionSet:
+    """:func:`estimate_motion` from a checkpoint and a 2D store / keypoint npz to a store
+    (``.zarr`` or a directory) or a keypoint npz (``poses_3d/<name>`` world frame,
+    ``poses_3d_camera/<name>`` camera frame, absolute; see ``docs/formats.md``).
+
+    ``config`` (a profile) sets the test-time flip, chunking and world recovery; without
+    one the checkpoint's own settings are used. The architecture always comes from the
+    checkpoint.
+    """
+    model, payload = load_checkpoint(model_path)
+    if config is not None:
+        model.config = dataclasses.replace(model.config, test_flip=config.estimator.test_flip,
+                                           chunk_frames=config.estimator.chunk_frames, world=config.estimator.world)
+    if test_flip is not None:
+        model.config = dataclasses.replace(model.config, test_flip=test_flip)
+    lengths, ankle = humanoid_body(config or Config())
+    world_config = model.config.world
+    if world_config.ankle_height is None:
+        world_config = dataclasses.replace(world_config, ankle_height=ankle)
+    motion = load_motion(input_path)
+    result = estimate_motion(model, motion, world_config, lengths, input_path, progress)
+    out = Path(out)
+    settings = {"estimator": to_dict(model.config), "checkpoint_round": payload.get("round")}
+    provenance = make_provenance(stage, settings, {"model": model_path, "input": input_path}, round)
+    if out.suffix == ".npz":
+        from ..formats.keypoints import export_keypoints
+
+        export_keypoints(result, out)
+    else:
+        write_store(out, result, provenance)
+    return result

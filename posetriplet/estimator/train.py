@@ -1,0 +1,148 @@
+"""Training the temporal conv estimator on 2D-3D windows.
+
+The loop follows VideoPose3D's recipe on a step budget: Adam (AMSGrad), the learning
+rate decayed exponentially (``lr * lr_decay ** (step / decay_every)``), batch-norm
+momentum decayed from 0.1 to 0.001 over the run, gradient-norm clipping, and
+left/right flip augmentation (each window mirrored with probability ``flip_probability``,
+inputs and targets together).
+
+Losses (camera frame, metres):
+
+- pose: root-relative joints, mean squared error (``pose_loss = "mse"``, the default)
+  or VideoPose3D's MPJPE (``"mpjpe"``);
+- trajectory: :func:`trajectory_loss`, the root's Euclidean error weighted by the inverse
+  of its true depth (VideoPose3D's ``weighted_mpjpe`` with ``w = 1 / z``): a 10 cm error
+  at 10 m costs as much as 5 cm at 5 m, matching what the image can resolve.
+
+Windows come from any sampler with ``sample(batch_size) -> (slopes (B, RF, 17, 2),
+points (B, 17, 3))``: :class:`.data.WindowSampler` (fixed pairs from a store) or
+:class:`posetriplet.projector.heuristic.ProjectedWindowSampler` (fresh cameras per window).
+Runs are deterministic given the seed (``torch`` on one device, seeded samplers).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .. import metrics
+from .data import flip_keypoints, flip_points
+from .config import EstimatorConfig, TrainConfig
+from .model import TemporalModel
+
+
+def pose_loss(predicted: torch.Tensor, target: torch.Tensor, kind: str = "mse") -> torch.Tensor:
+    """Loss between root-relative poses ``(..., 17, 3)``."""
+    if kind == "mse":
+        return ((predicted - target) ** 2).sum(-1).mean()
+    if kind == "mpjpe":
+        return metrics.mpjpe(predicted, target)
+    raise ValueError(f"unknown pose loss {kind!r}; known: mse, mpjpe")
+
+
+def trajectory_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Root Euclidean error weighted by inverse true depth: ``mean(|p - t| / t_z)``."""
+    return (torch.linalg.norm(predicted - target, dim=-1) / target[..., 2].abs().clamp_min(1e-3)).mean()
+
+
+def default_device() -> torch.device:
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def build_model(config: EstimatorConfig, sampler, seed: int, device=None, stats_windows: int = 4096):
+    """A fresh model whose input normalisation is fitted on windows drawn from ``sampler``
+    (with a separate generator, so the training draws do not depend on it)."""
+    from .data import fit_normalization
+
+    torch.manual_seed(seed)
+    model = TemporalModel(config)
+    slopes, points = sampler.sample(stats_windows)
+    mean, std, depth = fit_normalization(slopes, points[:, 0, 2])
+    model.set_normalization(mean, std, depth)
+    return model.to(device or default_device())
+
+
+@dataclass
+class TrainResult:
+    model: TemporalModel
+    history: list[dict]
+    """One record per logged step: step, lr, losses; evaluations add P1/P2 (mm)."""
+    seconds: float
+    steps: int
+
+
+def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, progress: bool = True,
+          log_every: int = 50) -> TrainResult:
+    """Train ``model`` in place on windows from ``sampler``.
+
+    ``evaluate(model) -> dict`` (optional) is called every ``eval_every`` steps and at the
+    end; its numbers go into the history.
+    """
+    device = next(model.parameters()).device
+    torch.manual_seed(config.seed)
+    model.seed_dropout([config.seed, 3])
+    flip_rng = np.random.default_rng(config.seed + 1)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, amsgrad=True)
+    # VideoPose3D decays batch-norm momentum 0.1 -> 0.001 over ~10^5 steps; on a short
+    # budget that would leave the running statistics averaging stale early batches, so
+    # the final momentum keeps them within the last ~steps/20 batches.
+    final_momentum = min(0.1, max(0.001, 20.0 / max(1, config.steps)))
+    history: list[dict] = []
+    start = time.perf_counter()
+    step = 0
+    bar = tqdm(range(config.steps), desc="train", disable=not progress, mininterval=2.0)
+    running = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "n": 0}
+    for step in bar:
+        progress_frac = step / max(1, config.steps - 1)
+        lr = config.lr * config.lr_decay ** (step / max(1, config.decay_every))
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        momentum = 0.1 * (final_momentum / 0.1) ** progress_frac
+        for bn in (model.expand_bn, *model.temporal_bn, *model.pointwise_bn):
+            bn.momentum = momentum
+
+        slopes, points = sampler.sample(config.batch_size)
+        flip = flip_rng.random(len(slopes)) < config.flip_probability
+        if flip.any():
+            slopes = slopes.copy()
+            points = points.copy()
+            slopes[flip] = flip_keypoints(slopes[flip])
+            points[flip] = flip_points(points[flip])
+        slopes = torch.from_numpy(np.ascontiguousarray(slopes)).to(device)
+        points = torch.from_numpy(np.ascontiguousarray(points)).to(device)
+
+        model.train()
+        pose, root = model.forward_window(slopes)
+        target_root = points[:, 0]
+        l_pose = pose_loss(pose, points - points[:, :1], config.pose_loss)
+        l_traj = trajectory_loss(root, target_root)
+        loss = l_pose + config.trajectory_weight * l_traj
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if config.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+        optimizer.step()
+
+        running["loss"] += float(loss.detach())
+        running["pose"] += float(l_pose.detach())
+        running["trajectory"] += float(l_traj.detach())
+        running["n"] += 1
+        last = step == config.steps - 1
+        over_time = config.max_seconds > 0 and time.perf_counter() - start > config.max_seconds
+        if (step + 1) % log_every == 0 or last or over_time:
+            n = running.pop("n")
+            record = {"step": step + 1, "lr": lr, "seconds": time.perf_counter() - start,
+                      **{f"loss_{k}" if k != "loss" else k: v / n for k, v in running.items()}}
+            running = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "n": 0}
+            if evaluate is not None and (last or over_time or (config.eval_every and (step + 1) % config.eval_every == 0)):
+                record.update(evaluate(model))
+            history.append(record)
+            bar.set_postfix(loss=f"{record['loss']:.4f}")
+        if over_time:
+            break
+    model.eval()
+    return TrainResult(model, history, time.perf_counter() - start, step + 1)

@@ -1,0 +1,56 @@
+"""Configuration of the ``project`` stage (torch-free, so ``posetriplet.config`` stays light)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class CameraBounds:
+    """Ranges the generator's cameras stay within (wider than the heuristic sampler's)."""
+
+    distance: tuple[float, float] = (2.5, 9.0)
+    """Horizontal distance beyond the motion's reach, metres (the lower end is raised to
+    the farthest joint's horizontal distance from the window centre plus ``min_depth``)."""
+    height: tuple[float, float] = (0.3, 3.0)
+    """Camera height above the ground, metres."""
+    target_height: tuple[float, float] = (0.5, 1.3)
+    """Height of the point the camera looks at, metres."""
+    pitch_deg: float = 15.0
+    """Largest extra pitch of the optical axis, degrees."""
+    roll_deg: float = 8.0
+    """Largest roll about the optical axis, degrees."""
+    min_depth: float = 1.0
+    """Every joint must be at least this far in front of the camera, metres."""
+
+
+@dataclass(frozen=True)
+class ProjectConfig:
+    """The ``project`` stage: 3D motion -> 2D-3D pairs under heuristic and learned cameras."""
+
+    cameras_per_sequence: int = 4
+    """Views of every 3D sequence."""
+    learned_fraction: float = 0.5
+    """Share of the views that use learned (GAN) cameras; 0 = heuristic only (no GAN trained)."""
+    window: int = 64
+    """Frames per learned-camera window (the generator sees one window, regresses one camera)."""
+    context: int = 13
+    """Frames of context written on each side of a learned window, under the same camera."""
+    gan_steps: int = 400
+    """Training steps of the camera generator and discriminator."""
+    gan_batch_size: int = 64
+    """Windows per GAN step."""
+    gan_lr: float = 1e-4
+    """Adam learning rate of both GAN networks."""
+    gan_channels: int = 128
+    """Hidden width of the generator and the discriminator."""
+    noise_dim: int = 16
+    """Noise inputs of the generator (different cameras for the same motion)."""
+    bounds: CameraBounds = field(default_factory=CameraBounds)
+    """Ranges the learned cameras stay within."""
+    bone_global: float = 0.0
+    """Bone-length augmentation: whole-body scale drawn from ``1 +- bone_global`` (0 = off)."""
+    bone_per_bone: float = 0.0
+    """Bone-length augmentation: extra per-bone scale from ``1 +- bone_per_bone`` (0 = off)."""
+    seed: int = 0
+    """Seed of cameras, GAN training and augmentation."""

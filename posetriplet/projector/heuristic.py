@@ -1,0 +1,176 @@
+"""Heuristic random cameras: 3D motion -> 2D-3D training pairs.
+
+Two ways to use the foundation's camera ranges (:class:`posetriplet.camera.CameraSamplerConfig`:
+yaw about the body, horizontal distance, camera height, look-at height plus pitch jitter,
+roll, focal length):
+
+- per sequence, cameras drawn by :class:`posetriplet.camera.CameraSampler` (one
+  ``(R, t, K)`` per output sequence; the ``project`` stage, :mod:`.project`);
+- :func:`sample_cameras` / :class:`ProjectedWindowSampler` — the same ranges, vectorised,
+  one fresh camera per training window (the supervised oracle: each window is seen from a
+  new viewpoint every time it is drawn).
+
+Bone-length augmentation (:func:`augment_bone_lengths`): every bone of a sequence (or
+window) is scaled by ``global * per_bone`` with ``global ~ U(1 - g, 1 + g)`` and
+``per_bone ~ U(1 - b, 1 + b)``, the same factor for a left bone and its right twin, with
+bone directions kept (as :func:`posetriplet.skeleton.set_bone_lengths` does). It widens
+the body shapes the estimator sees beyond the single skeleton of the 3D source.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import skeleton
+from ..camera import Camera, CameraSamplerConfig
+from ..store import MotionSet
+
+_BONE_CHILD = [c for _, c in skeleton.BONES]
+#: For each bone, the index of its mirror-image bone (itself for the spine chain).
+_BONE_MIRROR = np.array([_BONE_CHILD.index(skeleton.FLIP_PERMUTATION[c]) for c in _BONE_CHILD])
+
+
+def scale_bones(joints: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """Scale the bones of ``joints`` ``(B, T, 17, 3)`` by ``factors`` ``(B, 16)``, keeping
+    directions and the root position (parents are rebuilt before children)."""
+    out = np.array(joints, dtype=np.float64, copy=True)
+    f = np.asarray(factors, dtype=np.float64)[:, None, :, None]  # (B, 1, 16, 1)
+    for bone, (parent, child) in enumerate(skeleton.BONES):
+        out[..., child, :] = out[..., parent, :] + f[:, :, bone] * (joints[..., child, :] - joints[..., parent, :])
+    return out.astype(joints.dtype, copy=False)
+
+
+def bone_factors(rng: np.random.Generator, n: int, global_range: float, per_bone_range: float) -> np.ndarray:
+    """``(n, 16)`` left/right-symmetric bone scale factors (see the module docstring)."""
+    per_bone = rng.uniform(1.0 - per_bone_range, 1.0 + per_bone_range, size=(n, len(skeleton.BONES)))
+    per_bone = 0.5 * (per_bone + per_bone[:, _BONE_MIRROR])
+    return rng.uniform(1.0 - global_range, 1.0 + global_range, size=(n, 1)) * per_bone
+
+
+def augment_bone_lengths(joints: np.ndarray, rng: np.random.Generator, global_range: float,
+                         per_bone_range: float) -> np.ndarray:
+    """Bone-length augmentation of a batch of windows ``(B, T, 17, 3)``; identity when both
+    ranges are 0. Feet are put back on their original lowest height per window."""
+    if global_range <= 0 and per_bone_range <= 0:
+        return joints
+    out = scale_bones(joints, bone_factors(rng, len(joints), global_range, per_bone_range))
+    # Longer legs would push the feet through the ground: keep the lowest foot where it was.
+    feet = list(skeleton.FEET)
+    shift = joints[..., feet, 2].min(axis=(1, 2)) - out[..., feet, 2].min(axis=(1, 2))
+    out[..., 2] += shift[:, None, None]
+    return out
+
+
+def _look_at_batch(eye: np.ndarray, target: np.ndarray, roll: np.ndarray):
+    """Vectorised :func:`posetriplet.camera.look_at` for ``(B, 3)`` eyes/targets, ``(B,)`` rolls."""
+    forward = target - eye
+    forward /= np.linalg.norm(forward, axis=-1, keepdims=True)
+    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
+    right /= np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-9)
+    down = np.cross(forward, right)
+    rotation = np.stack([right, down, forward], axis=1)  # rows
+    c, s = np.cos(roll), np.sin(roll)
+    z, o = np.zeros_like(roll), np.ones_like(roll)
+    roll_m = np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], 1)
+    rotation = roll_m @ rotation
+    translation = -np.einsum("bij,bj->bi", rotation, eye)
+    return rotation, translation
+
+
+def sample_cameras(config: CameraSamplerConfig, rng: np.random.Generator, joints_world: np.ndarray,
+                   centres: np.ndarray | None = None, max_tries: int = 20):
+    """One random camera per window of ``joints_world`` ``(B, T, 17, 3)``, vectorised.
+
+    The ranges and their meaning are :class:`posetriplet.camera.CameraSampler`'s, around
+    ``centres`` ``(B, 2)`` (default: each window's mean root position); windows whose
+    nearest joint would be closer than ``min_depth`` are redrawn.
+    Returns ``rotation (B, 3, 3)``, ``translation (B, 3)``, ``intrinsics (B, 4)``.
+    """
+    cfg = config
+    b = len(joints_world)
+    rotation = np.zeros((b, 3, 3))
+    translation = np.zeros((b, 3))
+    intrinsics = np.zeros((b, 4))
+    todo = np.arange(b)
+    centre = joints_world[:, :, skeleton.ROOT, :2].mean(axis=1) if centres is None else np.asarray(centres)
+    for _ in range(max_tries):
+        n = len(todo)
+        yaw = np.deg2rad(rng.uniform(*cfg.yaw_deg, size=n))
+        distance = rng.uniform(*cfg.distance, size=n)
+        c = centre[todo]
+        eye = np.stack([c[:, 0] + distance * np.cos(yaw), c[:, 1] + distance * np.sin(yaw),
+                        rng.uniform(*cfg.height, size=n)], -1)
+        target = np.stack([c[:, 0], c[:, 1], rng.uniform(*cfg.target_height, size=n)], -1)
+        target[:, 2] += np.tan(np.deg2rad(rng.uniform(*cfg.pitch_jitter_deg, size=n))) * distance
+        r, t = _look_at_batch(eye, target, np.deg2rad(rng.uniform(*cfg.roll_deg, size=n)))
+        focal = rng.uniform(*cfg.focal, size=n)
+        pts = joints_world[todo].reshape(n, -1, 3)
+        depth = pts @ r[:, 2, :, None] + t[:, None, 2:]  # (n, T*J, 1): only z is needed here
+        ok = depth.min(axis=(1, 2)) >= cfg.min_depth
+        rotation[todo[ok]], translation[todo[ok]] = r[ok], t[ok]
+        intrinsics[todo[ok]] = np.stack([focal, focal, np.full(n, cfg.image_size[0] / 2),
+                                         np.full(n, cfg.image_size[1] / 2)], -1)[ok]
+        todo = todo[~ok]
+        if not len(todo):
+            return rotation, translation, intrinsics
+    raise ValueError(f"no camera keeps every joint {cfg.min_depth} m in front of it after {max_tries} "
+                     "tries; the motion travels further than the sampler's distance range")
+
+
+class ProjectedWindowSampler:
+    """Training windows from world-frame 3D motion, each seen by a fresh heuristic camera.
+
+    The camera of a window is placed around the mean root position of the window's whole
+    sequence, as :class:`posetriplet.camera.CameraSampler` places a sequence's camera: a
+    subject that travels then appears off-centre and nearer or farther, as in a real
+    video and in the test views. (Centring every camera on the window itself instead
+    was measured to cost 73 mm of test P1 on the demo test clips — 168 vs 95 mm after 600
+    steps — from never seeing off-centre people.)
+
+    Yields the estimator's inputs directly as ray slopes (projection followed by
+    :func:`posetriplet.camera.pixels_to_normalized` is exactly ``x/z, y/z``), so the focal
+    length drawn does not matter here; it does in :mod:`.project`, which writes pixels.
+    """
+
+    def __init__(self, joints_world: np.ndarray, lengths, receptive_field: int,
+                 camera: CameraSamplerConfig | None = None, seed: int = 0,
+                 bone_global: float = 0.0, bone_per_bone: float = 0.0):
+        from ..estimator.data import window_indices
+
+        self._window_indices = window_indices
+        self.joints = np.asarray(joints_world, dtype=np.float32)
+        self.offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        self.receptive_field = receptive_field
+        self.camera = camera or CameraSamplerConfig()
+        self.rng = np.random.default_rng(seed)
+        self.bone_global, self.bone_per_bone = bone_global, bone_per_bone
+        roots = self.joints[:, skeleton.ROOT, :2].astype(np.float64)
+        self.sequence_centres = np.stack([roots[a:b].mean(axis=0) for a, b in
+                                          zip(self.offsets[:-1], self.offsets[1:])])
+
+    @classmethod
+    def from_motion(cls, motion: MotionSet, receptive_field: int, **kwargs):
+        return cls(motion.frames["joints_3d"], motion.lengths, receptive_field, **kwargs)
+
+    def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+        centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
+        windows = self.joints[self._window_indices(self.offsets, centres, self.receptive_field)]
+        windows = augment_bone_lengths(windows, self.rng, self.bone_global, self.bone_per_bone)
+        sequence = np.searchsorted(self.offsets, centres, side="right") - 1
+        rotation, translation, _ = sample_cameras(self.camera, self.rng, windows, self.sequence_centres[sequence])
+        b = len(windows)
+        cam = windows.reshape(b, -1, 3) @ rotation.transpose(0, 2, 1).astype(np.float32) \
+            + translation[:, None, :].astype(np.float32)
+        cam = cam.reshape(windows.shape)
+        slopes = cam[..., :2] / cam[..., 2:]
+        return slopes, cam[:, self.receptive_field // 2]
+
+
+def camera_fields(cameras: list[Camera]) -> dict[str, np.ndarray]:
+    """Per-sequence ``camera_*`` arrays of a list of cameras."""
+    return {
+        "camera_intrinsics": np.stack([c.intrinsics for c in cameras]).astype(np.float64),
+        "camera_image_size": np.stack([c.image_size for c in cameras]).astype(np.float64),
+        "camera_rotation": np.stack([c.rotation for c in cameras]).astype(np.float64),
+        "camera_translation": np.stack([c.translation for c in cameras]).astype(np.float64),
+    }

@@ -1,0 +1,149 @@
+"""The ``project`` transform: world-frame 3D motion -> 2D-3D training pairs for the estimator.
+
+Each 3D sequence is seen ``cameras_per_sequence`` times; of those views, a share
+``learned_fraction`` (rounded per sequence, the remainder drawn at random) uses learned
+cameras and the rest heuristic ones:
+
+- a **heuristic** view is the whole sequence under one random camera of the foundation's
+  sampler (:func:`.heuristic.project_heuristic`), named ``<name>/cam<k>``;
+- a **learned** view cuts the sequence into windows of ``window`` frames and gives each
+  window the camera the generator (:mod:`.learned`, trained here against the real
+  unlabeled 2D) regresses for it. Every window is written as its own sequence
+  ``<name>/gan<k>/<i>``, widened by ``context`` frames on both sides under the same camera,
+  so that estimator training windows centred near a window's edge still see real motion
+  instead of replicated frames. A generated camera that fails the validity check (finite,
+  every joint ``min_depth`` in front) is replaced by a heuristic one; the count is reported.
+
+Bone-length augmentation (``bone_global``, ``bone_per_bone``; see :mod:`.heuristic`)
+gives every view its own body proportions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..camera import Camera, CameraSampler, CameraSamplerConfig
+from ..errors import InputError
+from ..estimator.data import FrameWindows, ray_slopes
+from ..store import MotionSet
+from ..views import view_with_camera
+from .heuristic import augment_bone_lengths, camera_fields
+from .config import ProjectConfig
+from .learned import generate_cameras, train_camera_gan
+
+
+@dataclass
+class ProjectResult:
+    pairs: MotionSet
+    info: dict
+
+
+def _learned_counts(n_seq: int, config: ProjectConfig, rng: np.random.Generator) -> np.ndarray:
+    exact = config.learned_fraction * config.cameras_per_sequence
+    base = int(np.floor(exact))
+    return base + (rng.random(n_seq) < exact - base).astype(int)
+
+
+def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: ProjectConfig,
+                   camera: CameraSamplerConfig | None = None, device=None, progress: bool = True,
+                   source=None) -> ProjectResult:
+    """2D-3D pairs of ``motion`` (world ``joints_3d``) under mixed cameras (module docstring).
+
+    ``real_2d`` (``joints_2d`` + ``camera_intrinsics``) is the real unlabeled 2D the
+    discriminator learns from; it is only needed when ``learned_fraction > 0``.
+    """
+    if "joints_3d" not in motion.frames:
+        raise InputError(source, "no joints_3d (world-frame 3D motion) to project")
+    if not 0.0 <= config.learned_fraction <= 1.0:
+        raise InputError(source, f"learned_fraction must be in [0, 1], got {config.learned_fraction}")
+    camera = camera or CameraSamplerConfig()
+    rng = np.random.default_rng([config.seed, 11])
+    sampler = CameraSampler(camera, seed=np.random.default_rng([config.seed, 12]))
+    learned = _learned_counts(len(motion), config, rng) if config.learned_fraction > 0 else np.zeros(len(motion), int)
+    info: dict = {"heuristic_views": 0, "learned_windows": 0, "learned_fallbacks": 0, "gan_history": []}
+
+    generator = None
+    if learned.sum() > 0:
+        if real_2d is None:
+            raise InputError(source, "learned cameras need the real 2D input (learned_fraction > 0)")
+        gan = train_camera_gan(
+            FrameWindows(motion.frames["joints_3d"], motion.lengths, config.window, seed=[config.seed, 13]),
+            FrameWindows(ray_slopes(real_2d, source), real_2d.lengths, config.window, seed=[config.seed, 14]),
+            config.window, config.gan_steps, config.gan_batch_size, config.gan_lr, config.gan_channels,
+            config.noise_dim, config.bounds, seed=config.seed, device=device, progress=progress)
+        generator = gan.generator.cpu()
+        info["gan_history"] = gan.history
+
+    names, sources, frames, cameras, fps = [], [], [], [], []
+    rates = motion.sequence_fps() if ("fps" in motion.sequences or motion.fps) else np.full(len(motion), np.nan)
+
+    def add(name, src, joints, cam, rate):
+        names.append(name)
+        sources.append(src)
+        frames.append({"joints_3d": joints.astype(np.float32), **view_with_camera(joints, cam)})
+        cameras.append(cam)
+        fps.append(rate)
+
+    for i, seq in enumerate(motion):
+        joints_all = np.asarray(seq["joints_3d"], dtype=np.float64)
+        for k in range(config.cameras_per_sequence):
+            joints = augment_bone_lengths(joints_all[None], rng, config.bone_global, config.bone_per_bone)[0]
+            if k >= learned[i]:
+                add(f"{seq['name']}/cam{k}", seq["source"], joints, sampler.sample(joints), rates[i])
+                info["heuristic_views"] += 1
+                continue
+            t = len(joints)
+            starts = np.arange(0, t, config.window)
+            # The generator sees exactly `window` frames (edge-replicated at the end).
+            idx = np.minimum(starts[:, None] + np.arange(config.window)[None, :], t - 1)
+            rotation, translation, valid = generate_cameras(
+                generator, joints[idx], seed=int(rng.integers(2**31)))
+            for w, start in enumerate(starts):
+                lo, hi = max(0, start - config.context), min(t, start + config.window + config.context)
+                piece = joints[lo:hi]
+                focal = rng.uniform(*camera.focal)
+                if valid[w]:
+                    cam = Camera(np.array([focal, focal, camera.image_size[0] / 2, camera.image_size[1] / 2]),
+                                 np.array(camera.image_size, dtype=np.float64), rotation[w], translation[w])
+                    if cam.world_to_camera(piece)[..., 2].min() < config.bounds.min_depth:
+                        cam = None  # the context frames walked in front of the camera
+                else:
+                    cam = None
+                if cam is None:
+                    cam = sampler.sample(piece)
+                    info["learned_fallbacks"] += 1
+                add(f"{seq['name']}/gan{k}/{w}", seq["source"], piece, cam, rates[i])
+                info["learned_windows"] += 1
+    per_sequence = camera_fields(cameras)
+    if not np.isnan(fps).any():
+        per_sequence["fps"] = np.array(fps, dtype=np.float64)
+    pairs = MotionSet.from_sequences(names, frames, per_sequence=per_sequence, sources=sources,
+                                     fps=motion.fps, attrs={"project": {k: v for k, v in info.items()
+                                                                        if k != "gan_history"}})
+    return ProjectResult(pairs, info)
+
+
+def project_files(motion_path, real_2d_path, out, config, *, round: int | None = None, stage: str = "project",
+                  info_out=None, progress: bool = True) -> ProjectResult:
+    """:func:`project_motion` from stores to a pair store (and an info JSON with the GAN log).
+
+    ``config`` is the whole :class:`posetriplet.config.Config` (``project`` and ``camera``).
+    """
+    import json
+    from pathlib import Path
+
+    from ..config import to_dict
+    from ..store import atomic_path, make_provenance, read_store, write_store
+
+    motion = read_store(motion_path, fields=None)
+    real = read_store(real_2d_path) if real_2d_path is not None else None
+    result = project_motion(motion, real, config.project, config.camera, progress=progress, source=motion_path)
+    settings = {"project": to_dict(config.project), "camera": to_dict(config.camera)}
+    inputs = {"motion": motion_path, **({"real_2d": real_2d_path} if real_2d_path is not None else {})}
+    write_store(out, result.pairs, make_provenance(stage, settings, inputs, round))
+    if info_out is not None:
+        with atomic_path(info_out) as tmp:
+            Path(tmp).write_text(json.dumps(result.info, indent=2) + "\n")
+    return result
