@@ -8,7 +8,7 @@ so changing a profile re-runs what it configures.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from . import paths
 

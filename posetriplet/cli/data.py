@@ -1,11 +1,7 @@
 """Data commands: ``import``, ``inspect``, ``export``, ``evaluate``, ``render``.
 
-``evaluate`` matches prediction and ground-truth sequences by name and compares
-``joints_3d_camera`` when both sides have it, else ``joints_3d``. P1 (MPJPE), N-MPJPE,
-PCK@150 mm and AUC (0-150 mm) use root-relative joints (Human3.6M practice); P2
-(PA-MPJPE) aligns every frame by a similarity transform. Results are in millimetres
-(PCK and AUC in percent), per sequence and over all matched frames ("overall" weighs
-every frame equally).
+``evaluate`` is :func:`posetriplet.evaluation.evaluate_motion` (its docstring gives the
+protocol) on two files or stores.
 """
 
 from __future__ import annotations
@@ -16,12 +12,10 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from ..errors import InputError
-from ..formats import exporter, importer
-from ..formats.keypoints import import_keypoints
-from ..store import MotionSet, atomic_path, make_provenance, read_store, summarize, write_store
+from ..formats import exporter, importer, load_motion
+from ..store import atomic_path, make_provenance, read_store, summarize, write_store
 
 
 def register(subparsers) -> None:
@@ -131,68 +125,9 @@ def cmd_export(args) -> int:
 
 # --- evaluate --------------------------------------------------------------------------
 
-def load_motion(path: Path) -> MotionSet:
-    """A motion store (directory) or a keypoint npz, by what ``path`` is."""
-    path = Path(path)
-    if path.is_dir():
-        return read_store(path)
-    if not path.exists():
-        raise InputError(path, "no such file or store")
-    return import_keypoints(path)
-
-
-def evaluate_motion(pred: MotionSet, gt: MotionSet, pred_source=None, gt_source=None) -> dict:
-    """Per-sequence and overall accuracy of ``pred`` against ``gt`` (see the module docstring)."""
-    if "joints_3d_camera" in pred.frames and "joints_3d_camera" in gt.frames:
-        field = "joints_3d_camera"
-    elif "joints_3d" in pred.frames and "joints_3d" in gt.frames:
-        field = "joints_3d"
-    else:
-        three_d = ("joints_3d", "joints_3d_camera")
-        raise InputError(pred_source, "no 3D field in common: predictions have "
-                         f"{[k for k in pred.frames if k in three_d] or 'none'}, ground truth "
-                         f"{[k for k in gt.frames if k in three_d] or 'none'}")
-    matched = [n for n in pred.names if n in set(gt.names)]
-    if not matched:
-        raise InputError(pred_source, f"no sequence name in common with {gt_source} "
-                                      f"(predictions: {', '.join(pred.names[:3])}; ground truth: "
-                                      f"{', '.join(gt.names[:3])})")
-    per_sequence, all_pred, all_gt = {}, [], []
-    for name in matched:
-        p = np.asarray(pred.sequence(name)[field], dtype=np.float64)
-        g = np.asarray(gt.sequence(name)[field], dtype=np.float64)
-        if p.shape != g.shape:
-            raise InputError(pred_source, f"sequence {name!r} has {len(p)} frames, ground truth has {len(g)}")
-        per_sequence[name] = accuracy(p, g)
-        all_pred.append(p)
-        all_gt.append(g)
-    return {
-        "field": field,
-        "units": "mm (pck and auc: percent)",
-        "root_relative": "mpjpe, n_mpjpe, pck150, auc",
-        "overall": accuracy(np.concatenate(all_pred), np.concatenate(all_gt)) | {"sequences": len(matched)},
-        "sequences": per_sequence,
-        "unmatched_pred": [n for n in pred.names if n not in set(matched)],
-        "unmatched_gt": [n for n in gt.names if n not in set(matched)],
-    }
-
-
-def accuracy(pred: np.ndarray, gt: np.ndarray) -> dict:
-    """P1, P2, N-MPJPE (mm), PCK@150 mm and AUC (percent) of ``(T, 17, 3)`` metre arrays."""
-    from .. import metrics  # imports torch: only load it for this command
-
-    p, g = metrics.root_relative(pred), metrics.root_relative(gt)
-    return {
-        "mpjpe": 1000.0 * float(metrics.mpjpe(p, g)),
-        "pa_mpjpe": 1000.0 * float(metrics.pa_mpjpe(pred, gt)),
-        "n_mpjpe": 1000.0 * float(metrics.n_mpjpe(p, g)),
-        "pck150": 100.0 * float(metrics.pck(p, g)),
-        "auc": 100.0 * float(metrics.auc(p, g)),
-        "frames": int(len(pred)),
-    }
-
-
 def cmd_evaluate(args) -> int:
+    from ..evaluation import evaluate_motion  # imports torch-aware metrics only for this command
+
     result = evaluate_motion(load_motion(args.pred), load_motion(args.gt), args.pred, args.gt)
     result = {"pred": str(args.pred), "gt": str(args.gt), **result}
     if result["unmatched_pred"]:

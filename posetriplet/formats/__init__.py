@@ -9,9 +9,14 @@ loudly via :func:`importer` / :func:`exporter`. File formats are documented in
 from __future__ import annotations
 
 import difflib
+import zipfile
+from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from ..errors import InputError
+from ..store import MotionSet, read_store
 from .bvh import export_bvh
 from .demo import load_demo_mocap
 from .keypoints import export_keypoints, import_keypoints
@@ -46,3 +51,24 @@ def importer(name: str) -> Callable:
 def exporter(name: str) -> Callable:
     """The exporter registered as ``name``."""
     return _lookup(EXPORTERS, "export", name)
+
+
+def load_motion(path: str | Path) -> MotionSet:
+    """A motion store, a keypoint npz (``docs/formats.md``) or the demo mocap npz, by what
+    ``path`` is."""
+    path = Path(path)
+    if path.is_dir():
+        return read_store(path)
+    if not path.exists():
+        raise InputError(path, "no such file or store")
+    if path.suffix == ".npz" and _is_demo_mocap(path):
+        return load_demo_mocap(path)
+    return import_keypoints(path)
+
+
+def _is_demo_mocap(path: Path) -> bool:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return "clip_names" in data.files
+    except (zipfile.BadZipFile, ValueError, OSError):
+        return False  # the keypoint importer reports what is wrong with the file
