@@ -2,9 +2,14 @@
 seed: 0
 ppo:
   collector: {num_envs: 64, steps_per_env: 64}
-  network: {hidden: [256, 256]}
-  optim: {epochs: 4, minibatch_size: 1024}
+  # The paper's (RFC's) exploration scale and actor step size: with std 0.1 a larger actor
+  # learning rate moved the policy by KL ~1 per batch (measured); the KL guard stops an epoch early.
+  network: {hidden: [256, 256], init_log_std: -2.3}
+  optim: {epochs: 4, minibatch_size: 1024, actor_lr: 5.0e-5, target_kl: 0.02, critic_warmup_batches: 3}
   budget: {total_frames: 2000000}
+  # Clone the no-learning controller first: a from-scratch policy cannot learn balance in a
+  # CPU budget of minutes (the paper's budget was thousands of 50k-sample iterations).
+  pretrain: {frames: 40000}
 imitator:
   # 1/150 s physics x 5 substeps = 30 Hz control (measured stable, benchmarks/imitator_baseline.py).
   env: {num_threads: 2, max_episode_steps: 300}

@@ -3,8 +3,9 @@ base: default
 ppo:
   collector: {num_envs: 8, steps_per_env: 16}
   network: {hidden: [64, 64]}
-  optim: {epochs: 2, minibatch_size: 64}
+  optim: {epochs: 2, minibatch_size: 64, critic_warmup_batches: 0}
   budget: {total_frames: 256}
+  pretrain: {frames: 128, epochs: 2}
 imitate:
   rollout_envs: 8
   round0_sequences: 4

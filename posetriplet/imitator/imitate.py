@@ -61,6 +61,29 @@ def humanoid_from_attrs(attrs: dict, source: str = "store"):
                     from_dict(HumanoidConfig, info.get("config") or {}, f"{source}:humanoid"))
 
 
+def baseline_controller(env):
+    """The no-learning controller of the environment's task (what behaviour cloning imitates)."""
+    import torch
+
+    from .baseline import BaselinePolicy
+
+    controller = BaselinePolicy(env.task)
+    if not getattr(env, "round0", False):
+        return controller
+    # Round 0 reports sequence -1 (there are no clips), but env i follows path slot i.
+    slots = torch.arange(env.num_envs)
+
+    def follow_slots(td):
+        info = td["info"].clone()
+        info["sequence"] = slots.to(info["sequence"].device)
+        td_slots = td.clone(False)
+        td_slots["info"] = info
+        td["action"] = controller(td_slots)["action"]
+        return td
+
+    return follow_slots
+
+
 def _training_summary(result) -> dict:
     tail = result.history[-max(1, min(5, len(result.history))):]
     finite = lambda key: [h[key] for h in tail if np.isfinite(h[key])]  # noqa: E731
@@ -72,6 +95,7 @@ def _training_summary(result) -> dict:
         "final_episode_length": float(np.mean(finite("episode_length"))) if finite("episode_length") else None,
         "first_reward": result.history[0]["reward"] if result.history else None,
         "batches": len(result.history),
+        "pretrain": result.pretrain,
     }
 
 
@@ -111,7 +135,8 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
     training = None
     if config.ppo.budget.total_frames > 0:
         training = train_ppo(make_env, config.ppo, seed=seed, device=device, init=init_policy,
-                             checkpoint_path=policy_out, run_config=to_dict(config), progress=progress)
+                             checkpoint_path=policy_out, run_config=to_dict(config), progress=progress,
+                             controller=baseline_controller)
         model = training.model
     elif init_policy is not None:
         model = load_checkpoint(init_policy, device or "cpu").model

@@ -6,8 +6,9 @@ whose observation is one flat float vector under ``"observation"`` and whose act
 
 Pieces, all TorchRL/TensorDict:
 
-- :class:`ActorCritic`: a tanh-squashed Gaussian actor (:class:`~torchrl.modules.ProbabilisticActor`
-  over :class:`~torchrl.modules.TanhNormal`, state-independent learned scale) and a value network
+- :class:`ActorCritic`: a Gaussian actor (:class:`~torchrl.modules.ProbabilisticActor` over
+  :class:`~torchrl.modules.IndependentNormal`, state-independent learned scale; the environment
+  clips actions to ``[-1, 1]``, as in the paper's RFC policy) and a value network
   (:class:`~torchrl.modules.ValueOperator`), sharing one :class:`ObservationNormalizer` whose running
   statistics are buffers: they travel in the state dict, hence in every checkpoint.
 - :class:`~torchrl.collectors.Collector` gathers ``num_envs * steps_per_env`` frames per batch;
@@ -37,14 +38,14 @@ from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from ..errors import InputError
 from .checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from .ppo_config import (BudgetConfig, CheckpointConfig, CollectorConfig, LossConfig, NetworkConfig,  # noqa: F401
-                         OptimConfig, PPOConfig)
+                         OptimConfig, PPOConfig, PretrainConfig)
 
 
 # --- networks -------------------------------------------------------------------------------
@@ -119,20 +120,22 @@ class ActorCritic(nn.Module):
                                            init_value=network.init_log_std))
         self.critic_net = nn.Sequential(self.normalizer,
                                         _mlp([observation_dim, *hidden, 1], network.activation, 1.0))
+        # A plain Gaussian, not a tanh-squashed one: with a small scale, squashed samples sit at
+        # +-1 in float32 and their log-probabilities (through atanh) blow up the PPO ratio
+        # (measured: KL ~1 and 80% clipped ratios per batch after cloning a saturating controller).
         self.actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
-            in_keys=["loc", "scale"], distribution_class=TanhNormal,
-            distribution_kwargs={"low": -1.0, "high": 1.0}, return_log_prob=True)
+            in_keys=["loc", "scale"], distribution_class=IndependentNormal, return_log_prob=True)
         self.critic = ValueOperator(self.critic_net, in_keys=["observation"])
 
     def act(self, observation: torch.Tensor, deterministic: bool = True) -> torch.Tensor:
-        """Actions for a batch of raw observations (``tanh(loc)`` when deterministic)."""
+        """Actions in ``[-1, 1]`` for a batch of raw observations (the clipped mean when deterministic)."""
         from tensordict import TensorDict
 
         td = TensorDict(observation=observation, batch_size=observation.shape[:-1])
         kind = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
         with torch.no_grad(), set_exploration_type(kind):
-            return self.actor(td)["action"]
+            return self.actor(td)["action"].clamp(-1.0, 1.0)
 
 
 def build_actor_critic(observation_dim: int, action_dim: int, network: NetworkConfig) -> ActorCritic:
@@ -164,6 +167,8 @@ class PPOResult:
     """Seconds spent in simulation, policy, advantage and update over the run, and frames/s."""
     stopped_by: str
     """``"frames"`` or ``"time"``."""
+    pretrain: dict | None = None
+    """What behaviour cloning did (see :func:`clone_controller`), or ``None``."""
 
 
 class _Stopwatch:
@@ -231,7 +236,8 @@ def _optimizer(model: ActorCritic, optim: OptimConfig) -> torch.optim.Adam:
 def train_ppo(make_env: Callable[[int, int], EnvBase], config: PPOConfig, *, seed: int = 0,
               device: str | torch.device | None = None, init: str | Path | Checkpoint | None = None,
               checkpoint_path: str | Path | None = None, run_config: dict | None = None,
-              progress: bool = True, log: Callable[[dict], None] | None = None) -> PPOResult:
+              progress: bool = True, log: Callable[[dict], None] | None = None,
+              controller: Callable[[EnvBase], Callable] | None = None) -> PPOResult:
     """Train (or, with ``init``, fine-tune) a policy on ``make_env(num_envs, seed)``.
 
     Args:
@@ -246,6 +252,9 @@ def train_ppo(make_env: Callable[[int, int], EnvBase], config: PPOConfig, *, see
         run_config: the whole resolved run config, stored in the checkpoint.
         progress: show a tqdm bar.
         log: called with each batch record.
+        controller: ``controller(env)`` builds a policy (tensordict in, action or tensordict with
+            ``"action"`` out) to clone before PPO when ``config.pretrain.frames > 0`` and there is
+            no ``init`` (see :class:`PretrainConfig`).
 
     Each history record holds ``batch``, ``frames``, ``reward`` (mean per step),
     ``episode_return``/``episode_length`` (means over episodes finished in the batch; NaN if
@@ -257,14 +266,18 @@ def train_ppo(make_env: Callable[[int, int], EnvBase], config: PPOConfig, *, see
     if config.torch_threads > 0:
         torch.set_num_threads(config.torch_threads)
     try:
-        return _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log)
+        return _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log,
+                      controller)
     finally:
         torch.set_num_threads(threads_before)
 
 
-def _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log) -> PPOResult:
+def _train(make_env, config, seed, device, init, checkpoint_path, run_config, progress, log,
+           controller) -> PPOResult:
     from tqdm.auto import tqdm
 
+    started = time.perf_counter()
+    deadline = started + 60 * config.budget.max_minutes if config.budget.max_minutes > 0 else None
     torch.manual_seed(seed)
     env = make_env(config.collector.num_envs, seed)
     obs_dim = int(env.observation_spec["observation"].shape[-1])
@@ -285,6 +298,9 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
         for group, lr in zip(optimizer.param_groups, (config.optim.actor_lr, config.optim.critic_lr)):
             group["lr"] = lr
     loss_module, gae = _loss_module(model, config.loss)
+    pretrain = None
+    if checkpoint is None and config.pretrain.frames > 0 and controller is not None:
+        pretrain = clone_controller(model, env, controller(env), config.pretrain, seed=seed, progress=progress)
     prior_frames = checkpoint.frames if checkpoint is not None else 0
     history: list[dict] = list(checkpoint.history) if checkpoint is not None else []
 
@@ -298,7 +314,6 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     shuffle = torch.Generator().manual_seed(seed + 1)
     episodes = _EpisodeTracker()
     totals = {"simulation": 0.0, "policy": 0.0, "advantage": 0.0, "update": 0.0}
-    deadline = time.perf_counter() + 60 * config.budget.max_minutes if config.budget.max_minutes > 0 else None
     stopped_by, frames = "frames", 0
 
     def save(final: bool):
@@ -310,9 +325,11 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
 
     bar = tqdm(total=batches * frames_per_batch, unit="frame", disable=not progress, desc="ppo",
                dynamic_ncols=True, mininterval=1.0)
-    started = last = time.perf_counter()
+    last = time.perf_counter()
     try:
         for index, batch in enumerate(collector):
+            warmup = index < config.optim.critic_warmup_batches
+            optimizer.param_groups[0]["lr"] = 0.0 if warmup else config.optim.actor_lr
             now = time.perf_counter()
             policy_seconds, policy_clock.seconds = policy_clock.seconds, 0.0
             collect_seconds = now - last
@@ -327,10 +344,17 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                     "kl_approx": 0.0, "clip_fraction": 0.0}
             steps = 0
             mb = min(config.optim.minibatch_size, flat.shape[0])
+            stop = False
             for _ in range(config.optim.epochs):
+                if stop:
+                    break
                 order = torch.randperm(flat.shape[0], generator=shuffle).to(device)
                 for start in range(0, flat.shape[0] - mb + 1, mb):
                     out = loss_module(flat[order[start:start + mb]])
+                    if (config.optim.target_kl > 0 and not warmup and "kl_approx" in out.keys()
+                            and float(out["kl_approx"].mean()) > 1.5 * config.optim.target_kl):
+                        stop = True
+                        break
                     total = out["loss_objective"] + out["loss_critic"]
                     if "loss_entropy" in out.keys():
                         total = total + out["loss_entropy"]
@@ -360,7 +384,12 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 "seconds": {"simulation": collect_seconds - policy_seconds, "policy": policy_seconds,
                             "advantage": advantage_seconds, "update": update_seconds},
                 **{k: v / max(1, steps) for k, v in sums.items()},
+                "gradient_steps": steps,
             }
+            term_names = getattr(env, "reward_term_names", None)
+            if term_names is not None and ("next", "info", "reward_terms") in batch.keys(True):
+                means = batch["next", "info", "reward_terms"].reshape(-1, len(term_names)).mean(0).tolist()
+                record["reward_terms"] = dict(zip(term_names, means))
             wall = sum(record["seconds"].values())
             record["fps"] = flat.shape[0] / wall if wall > 0 else float("nan")
             for k, v in record["seconds"].items():
@@ -386,7 +415,66 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
         bar.close()
         collector.shutdown()
     elapsed = time.perf_counter() - started
-    timing = dict(totals, total=elapsed, frames=frames, frames_per_second=frames / elapsed if elapsed else 0.0)
+    ppo_seconds = sum(totals.values())
+    timing = dict(totals, total=elapsed, frames=frames,
+                  frames_per_second=frames / ppo_seconds if ppo_seconds else 0.0,
+                  pretrain=pretrain["seconds"] if pretrain else 0.0)
     save(final=True)
     return PPOResult(model=model, optimizer=optimizer, frames=frames, total_frames=prior_frames + frames,
-                     history=history, timing=timing, stopped_by=stopped_by)
+                     history=history, timing=timing, stopped_by=stopped_by, pretrain=pretrain)
+
+
+def clone_controller(model: ActorCritic, env: EnvBase, controller: Callable, config, *, seed: int = 0,
+                     progress: bool = True) -> dict:
+    """Behaviour cloning: fit the actor's deterministic action to ``controller`` on its own states.
+
+    The controller drives ``env`` (with Gaussian noise on the executed action, so the data also
+    covers slightly perturbed states) for ``config.frames`` frames; the observation statistics are
+    updated from those observations, then the actor's mean (clipped to [-1, 1]) is regressed onto the clean
+    controller action (mean squared error on the clipped mean). Returns a summary (frames, seconds,
+    loss before/after).
+    """
+    from tqdm.auto import tqdm
+
+    started = time.perf_counter()
+    noise = torch.Generator().manual_seed(seed + 2)
+    observations, actions = [], []
+    td = env.reset()
+    collected = 0
+    bar = tqdm(total=config.frames, unit="frame", desc="clone: collect", disable=not progress, mininterval=1.0)
+    with torch.no_grad():
+        while collected < config.frames:
+            out = controller(td)
+            action = (out if isinstance(out, torch.Tensor) else out["action"]).detach().clone().float()
+            observations.append(td["observation"].detach().clone().cpu())
+            actions.append(action.cpu())
+            executed = action + config.action_noise * torch.randn(action.shape, generator=noise)
+            td["action"] = executed.clamp(-1.0, 1.0).to(action.device)
+            _, td = env.step_and_maybe_reset(td)
+            collected += action.shape[0]
+            bar.update(action.shape[0])
+    bar.close()
+    obs = torch.cat(observations).to(next(model.parameters()).device)
+    target = torch.cat(actions).clamp(-1.0, 1.0).to(obs.device)
+    model.normalizer.update(obs)
+    body = model.actor_net[:2]  # normaliser + MLP: the Gaussian mean
+    optimizer = torch.optim.Adam(body.parameters(), lr=config.lr)
+    order_rng = torch.Generator().manual_seed(seed + 3)
+
+    def loss_on(index):
+        return ((body(obs[index]).clamp(-1.0, 1.0) - target[index]) ** 2).mean()
+
+    with torch.no_grad():
+        before = float(loss_on(slice(None)))
+    mb = min(config.minibatch_size, len(obs))
+    for _ in tqdm(range(config.epochs), desc="clone: fit", disable=not progress, mininterval=1.0):
+        order = torch.randperm(len(obs), generator=order_rng).to(obs.device)
+        for start in range(0, len(obs) - mb + 1, mb):
+            loss = loss_on(order[start:start + mb])
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+    with torch.no_grad():
+        after = float(loss_on(slice(None)))
+    return {"frames": int(len(obs)), "seconds": time.perf_counter() - started, "loss_before": before,
+            "loss_after": after}

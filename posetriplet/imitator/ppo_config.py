@@ -27,7 +27,7 @@ class NetworkConfig:
     activation: str = "tanh"
     """Hidden activation: ``tanh``, ``elu`` or ``relu``."""
     init_log_std: float = -1.0
-    """Initial log standard deviation of the pre-tanh Gaussian (about 0.37)."""
+    """Initial log standard deviation of the Gaussian policy (-1: about 0.37 of the action range)."""
     min_std: float = 0.02
     """Lower bound of that standard deviation, so exploration never collapses to zero."""
     obs_clip: float = 10.0
@@ -70,6 +70,12 @@ class OptimConfig:
     """Gradient-norm clip (0 disables it)."""
     update_normalizer: bool = True
     """Keep updating the observation statistics during this run (off: frozen, e.g. for fine-tuning)."""
+    target_kl: float = 0.0
+    """Stop a batch's epochs early once a minibatch's approximate KL to the collecting policy
+    exceeds 1.5 times this (0: never). Guards a cloned or warm-started policy against big steps."""
+    critic_warmup_batches: int = 0
+    """First batches of a run in which only the critic learns (the actor's learning rate is 0):
+    a cloned or warm-started actor is not pushed around by advantages of an untrained critic."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,28 @@ class BudgetConfig:
 
 
 @dataclass(frozen=True)
+class PretrainConfig:
+    """Behaviour cloning of a controller before PPO (only for a policy trained from scratch).
+
+    A few minutes of PPO on two cores cannot discover balance from a random policy; cloning the
+    no-learning controller (PD tracking + root wrench) first starts PPO where that controller is,
+    and PPO then improves on it. 0 frames: start from the random policy, as the paper does.
+    """
+
+    frames: int = 0
+    """Controller frames collected for cloning (0: no cloning)."""
+    action_noise: float = 0.1
+    """Std of the noise added to the executed controller action, so the data covers the states
+    the policy will drift into (the clean action stays the label)."""
+    epochs: int = 20
+    """Passes over the cloning data."""
+    minibatch_size: int = 512
+    """Frames per gradient step."""
+    lr: float = 1e-3
+    """Adam learning rate of the cloning regression."""
+
+
+@dataclass(frozen=True)
 class PPOConfig:
     """PPO training of the imitation policy."""
 
@@ -104,6 +132,7 @@ class PPOConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     torch_threads: int = 1
     """Threads torch may use while training (0: torch's default). One is fastest on a small
     shared CPU: the simulator steps on its own thread pool, and torch's threads spin-wait

@@ -14,7 +14,8 @@ falls; a fall ends that sequence (one termination, and its last ``fall_trim`` fr
 falling itself, are cut).
 
 Both return a :class:`Rollout`: the simulated :class:`~posetriplet.store.MotionSet` (frames
-``joints_3d``, ``qpos``, ``qvel``, ``reference_joints_3d`` and ``residual_wrench`` (force, torque; N, N m) extras;
+``joints_3d``, ``qpos``, ``qvel``, ``reference_joints_3d``, ``residual_wrench`` (force, torque; N, N m) and ``fail_safe``
+(1 where the frame is a fail-safe reset) extras;
 sequences ``fps``, ``terminations`` and per-sequence physics metrics) plus summary metrics.
 A sequence holding any non-finite value is dropped and counted, never written.
 """
@@ -31,7 +32,9 @@ import torch
 from .. import metrics, skeleton
 from ..store import MotionSet
 
-Policy = Callable[[torch.Tensor], torch.Tensor]
+#: A policy reads the environment's tensordict and returns the action (a tensor), or the
+#: tensordict with ``"action"`` set (as :class:`~posetriplet.imitator.baseline.BaselinePolicy` does).
+Policy = Callable[[object], object]
 
 
 @dataclass
@@ -45,9 +48,14 @@ class Rollout:
 
 def policy_of(model) -> Policy:
     """The deterministic policy of an :class:`~posetriplet.imitator.ppo.ActorCritic`."""
-    def act(observation: torch.Tensor) -> torch.Tensor:
-        return model.act(observation.to(next(model.parameters()).device), deterministic=True).cpu()
+    def act(td) -> torch.Tensor:
+        return model.act(td["observation"].to(next(model.parameters()).device), deterministic=True).cpu()
     return act
+
+
+def _act(policy: Policy, td) -> torch.Tensor:
+    out = policy(td)
+    return out if isinstance(out, torch.Tensor) else out["action"]
 
 
 def physics_metrics(joints: np.ndarray, fps: float) -> dict:
@@ -74,7 +82,9 @@ def _body_weight(env) -> float:
 
 
 def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminations, diverged,
-            body_weight, extra_frames=None, extra_sequences=None, attrs=None) -> Rollout:
+            body_weight, fail_safe=None, extra_frames=None, extra_sequences=None, attrs=None) -> Rollout:
+    if fail_safe is None:
+        fail_safe = [np.zeros(len(j), dtype=bool) for j in joints]
     keep, per_sequence, dropped = [], [], []
     for s, name in enumerate(names):
         arrays = [joints[s], qpos[s], qvel[s], wrench[s], reward[s]]
@@ -83,12 +93,20 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
             continue
         keep.append(s)
         force = np.linalg.norm(wrench[s][1:, :3], axis=-1)
+        # Frame 0 and fail-safe frames are the reference itself: counted as terminations, not
+        # averaged into the tracking error.
+        tracked = np.ones(len(joints[s]), dtype=bool)
+        tracked[0] = False
+        tracked &= ~np.asarray(fail_safe[s], dtype=bool)
+        if not tracked.any():
+            tracked[:] = True
+        error = np.linalg.norm(joints[s] - ref_joints[s], axis=-1)[tracked]
         record = {
             "name": name, "frames": int(len(joints[s])), "terminations": int(terminations[s]),
             "diverged": int(diverged[s]),
-            "tracking_mpjpe": float(np.linalg.norm(joints[s] - ref_joints[s], axis=-1).mean()),
-            "tracking_mpjpe_root_relative": float(metrics.mpjpe(metrics.root_relative(joints[s]),
-                                                                metrics.root_relative(ref_joints[s]))),
+            "tracking_mpjpe": float(error.mean()),
+            "tracking_mpjpe_root_relative": float(metrics.mpjpe(metrics.root_relative(joints[s][tracked]),
+                                                                metrics.root_relative(ref_joints[s][tracked]))),
             "residual_force": float(force.mean()) if len(force) else 0.0,
             "residual_force_body_weights": float(force.mean() / body_weight) if len(force) else 0.0,
             "reward": float(reward[s][1:].mean()) if len(reward[s]) > 1 else float("nan"),
@@ -97,16 +115,22 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
         }
         per_sequence.append(record)
     if not keep:
-        raise FloatingPointError(f"every rolled-out sequence held non-finite values ({', '.join(dropped[:5])})")
+        if dropped:
+            raise FloatingPointError(f"every rolled-out sequence held non-finite values ({', '.join(dropped[:5])})")
+        raise ValueError("no rolled-out sequence to keep (in round 0: every humanoid fell before "
+                         "min_frames; train longer)")
     sel = lambda arrs: [arrs[s] for s in keep]  # noqa: E731
     frames = {
         "joints_3d": sel(joints), "qpos": sel(qpos), "qvel": sel(qvel),
         "reference_joints_3d": sel(ref_joints), "residual_wrench": sel(wrench),
+        "fail_safe": [np.asarray(f, dtype=np.uint8) for f in sel(fail_safe)],
     }
     for k, v in (extra_frames or {}).items():
         frames[k] = sel(v)
-    sequences = [{k: np.asarray(v[i], dtype=np.float32 if k.endswith("joints_3d") or k == "residual_wrench"
-                                else np.float64) for k, v in frames.items()} for i in range(len(keep))]
+    dtypes = {"joints_3d": np.float32, "reference_joints_3d": np.float32, "residual_wrench": np.float32,
+              "fail_safe": np.uint8}
+    sequences = [{k: np.asarray(v[i], dtype=dtypes.get(k, np.float64)) for k, v in frames.items()}
+                 for i in range(len(keep))]
     per_seq = {
         "fps": np.full(len(keep), float(fps)),
         "terminations": np.array([terminations[s] for s in keep], dtype=np.int64),
@@ -137,15 +161,21 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
     return Rollout(motion, summary, per_sequence)
 
 
-def rollout_references(policy: Policy, references, config, *, humanoid, num_envs: int = 32, seed: int = 0,
-                       progress: bool = True) -> Rollout:
-    """Play every reference clip once with ``policy`` under fail-safe resets (module docstring)."""
+def rollout_references(policy: Policy | None, references, config, *, humanoid, num_envs: int = 32, seed: int = 0,
+                       progress: bool = True, make_policy: Callable[[object], Policy] | None = None) -> Rollout:
+    """Play every reference clip once with ``policy`` under fail-safe resets (module docstring).
+
+    ``make_policy(env)`` builds the policy from the rollout environment instead (for controllers
+    that read the environment's task, like the no-learning baseline).
+    """
     from tqdm.auto import tqdm
 
     from .batched_env import BatchedImitationEnv
 
     num_envs = max(1, min(num_envs, len(references)))
     env = BatchedImitationEnv(references, config, num_envs, seed=seed, humanoid=humanoid, mode="rollout")
+    if make_policy is not None:
+        policy = make_policy(env)
     fps = float(config.env.control_fps)
     lengths = [len(r) for r in references]
     J, nq, nv = skeleton.NUM_JOINTS, humanoid.nq, humanoid.nv
@@ -154,12 +184,14 @@ def rollout_references(policy: Policy, references, config, *, humanoid, num_envs
     qvel = [np.full((n, nv), np.nan) for n in lengths]
     wrench = [np.zeros((n, 6)) for n in lengths]
     reward = [np.zeros(n) for n in lengths]
+    fail_safe = [np.zeros(n, dtype=bool) for n in lengths]
 
     def record(td, mask, action=None, rew=None):
         info = td["info"]
         seq, frame = info["sequence"].numpy(), info["frame"].numpy()
         ids = np.flatnonzero(mask & info["active"].numpy())
         j, q, v = info["joints"].numpy(), info["qpos"].numpy(), info["qvel"].numpy()
+        reset = info["fail_safe"].numpy()
         w = _wrench_of(env, action) if action is not None else None
         for i in ids:
             s, f = int(seq[i]), int(frame[i])
@@ -167,7 +199,7 @@ def rollout_references(policy: Policy, references, config, *, humanoid, num_envs
                 continue
             joints[s][f], qpos[s][f], qvel[s][f] = j[i], q[i], v[i]
             if w is not None:
-                wrench[s][f], reward[s][f] = w[i], rew[i]
+                wrench[s][f], reward[s][f], fail_safe[s][f] = w[i], rew[i], reset[i]
 
     started = time.perf_counter()
     bar = tqdm(total=sum(lengths), unit="frame", desc="rollout", disable=not progress, mininterval=1.0)
@@ -175,7 +207,7 @@ def rollout_references(policy: Policy, references, config, *, humanoid, num_envs
     record(td, np.ones(num_envs, dtype=bool))
     with torch.no_grad():
         while not env.finished:
-            td["action"] = policy(td["observation"])
+            td["action"] = _act(policy, td)
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
             record(nxt, np.ones(num_envs, dtype=bool), out["action"].numpy(), nxt["reward"].numpy()[:, 0])
@@ -188,14 +220,15 @@ def rollout_references(policy: Policy, references, config, *, humanoid, num_envs
     names = [r.name for r in references]
     ref_joints = [np.asarray(r.joints) for r in references]
     result = _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, env.terminations.copy(),
-                     env.diverged.copy(), _body_weight(env))
+                     env.diverged.copy(), _body_weight(env), fail_safe=fail_safe)
     result.summary["seconds"] = time.perf_counter() - started
     result.summary["incomplete"] = missing
     return result
 
 
-def rollout_round0(policy: Policy, config, *, humanoid, num_sequences: int, seed: int = 0,
-                   min_frames: int = 30, fall_trim: int = 15, progress: bool = True) -> Rollout:
+def rollout_round0(policy: Policy | None, config, *, humanoid, num_sequences: int, seed: int = 0,
+                   min_frames: int = 30, fall_trim: int = 15, progress: bool = True,
+                   make_policy: Callable[[object], Policy] | None = None) -> Rollout:
     """Follow ``num_sequences`` seeded random root paths once each (module docstring).
 
     The summary adds ``path_distance`` (mean horizontal distance of the root to its target
@@ -206,6 +239,8 @@ def rollout_round0(policy: Policy, config, *, humanoid, num_sequences: int, seed
     from .batched_env import BatchedImitationEnv
 
     env = BatchedImitationEnv(None, config, num_sequences, seed=seed, humanoid=humanoid, mode="train")
+    if make_policy is not None:
+        policy = make_policy(env)
     fps = float(config.env.control_fps)
     td = env.reset()
     bank = env.bank
@@ -240,7 +275,7 @@ def rollout_round0(policy: Policy, config, *, humanoid, num_sequences: int, seed
     bar = tqdm(total=N * L, unit="frame", desc="round-0 rollout", disable=not progress, mininterval=1.0)
     with torch.no_grad():
         while running.any():
-            td["action"] = policy(td["observation"])
+            td["action"] = _act(policy, td)
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
             ids = np.flatnonzero(running)

@@ -126,3 +126,30 @@ class _WiderPointMass(PointMassEnv):
 
     def _obs(self):
         return torch.cat([super()._obs(), torch.zeros(self.num_envs, 1)], -1)
+
+
+def steer_to_target(td):
+    """A hand-written controller of the point mass: push towards the target, damp the speed."""
+    obs = td["observation"]
+    return (2.0 * (obs[:, 4:6] - obs[:, 0:2]) - 3.0 * obs[:, 2:4]).clamp(-1, 1)
+
+
+def test_cloning_starts_ppo_at_the_controller():
+    from posetriplet.imitator.ppo import PretrainConfig
+
+    config = dataclasses.replace(frozen(CONFIG, 512), pretrain=PretrainConfig(frames=4096, epochs=10,
+                                                                             minibatch_size=256))
+    cloned = train_ppo(make_env, config, seed=0, progress=False, controller=lambda env: steer_to_target)
+    assert cloned.pretrain["frames"] >= 4096 and cloned.pretrain["loss_after"] < 0.2 * cloned.pretrain["loss_before"]
+    obs = make_env(64, 9).reset()
+    np.testing.assert_allclose(cloned.model.act(obs["observation"]), steer_to_target(obs), atol=0.25)
+    cold = train_ppo(make_env, frozen(CONFIG, 512), seed=0, progress=False)
+    assert cloned.history[-1]["reward"] > cold.history[-1]["reward"] + 0.2
+
+
+def test_kl_guard_stops_epochs_early():
+    config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=1536),
+                                 optim=dataclasses.replace(CONFIG.optim, actor_lr=3e-2, target_kl=1e-4))
+    result = train_ppo(make_env, config, seed=0, progress=False)
+    full = config.optim.epochs * (16 * 32 // config.optim.minibatch_size)
+    assert all(h["gradient_steps"] < full for h in result.history)

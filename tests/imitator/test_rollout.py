@@ -40,14 +40,14 @@ def standing_store(humanoid, frames=20) -> MotionSet:
 
 
 def zero_policy(action_size):
-    return lambda obs: torch.zeros(obs.shape[0], action_size)
+    return lambda td: torch.zeros(td.shape[0], action_size)
 
 
 def shove_policy(humanoid):
     """Pushes the root sideways with the full residual force: the humanoid is knocked off
     its reference again and again."""
-    def act(obs):
-        a = torch.zeros(obs.shape[0], humanoid.num_hinges + 6)
+    def act(td):
+        a = torch.zeros(td.shape[0], humanoid.num_hinges + 6)
         a[:, humanoid.num_hinges + 1] = 1.0
         return a
     return act
@@ -70,6 +70,7 @@ def test_every_frame_recorded_and_terminations_counted(references, humanoid):
         assert exact[0]
         assert motion.sequences["diverged"][i] == 0
         assert exact[1:].sum() == terminations[i], (ref.name, exact[1:].sum(), terminations[i])
+        np.testing.assert_array_equal(exact[1:], motion.split("fail_safe")[i][1:] == 1)
     # pushing with 1.5 body weights: the residual force metric sees it
     assert result.summary["residual_force_body_weights"] == pytest.approx(1.5, rel=1e-3)
     np.testing.assert_allclose(np.abs(motion.frames["residual_wrench"][:, 1]).max(),
@@ -86,7 +87,7 @@ def test_rollout_is_deterministic(references, humanoid):
 
 
 def test_nan_actions_never_reach_the_motion(references, humanoid, tmp_path):
-    nan = lambda obs: torch.full((obs.shape[0], humanoid.num_hinges + 6), float("nan"))  # noqa: E731
+    nan = lambda td: torch.full((td.shape[0], humanoid.num_hinges + 6), float("nan"))  # noqa: E731
     result = rollout_references(nan, references[:1], CONFIG.imitator, humanoid=humanoid, num_envs=1,
                                 progress=False)
     for name, arr in result.motion.frames.items():
