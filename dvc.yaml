@@ -19,3 +19,239 @@ stages:
     outs:
     - artifacts/data/train_2d.zarr
     - artifacts/data/test.zarr
+  imitate_r0:
+    cmd: python stages/imitate.py --profile ${profile} --round 0 --out artifacts/round_0/imitated.zarr --policy-out artifacts/round_0/policy.pt
+      --metrics-out artifacts/round_0/imitate.json
+    deps:
+    - stages/imitate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    params:
+    - profile
+    outs:
+    - artifacts/round_0/imitated.zarr
+    - artifacts/round_0/policy.pt
+    metrics:
+    - artifacts/round_0/imitate.json:
+        cache: false
+  project_r0:
+    cmd: python stages/project.py --profile ${profile} --round 0 --motion artifacts/round_0/imitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_0/pairs.zarr --info artifacts/round_0/project.json
+    deps:
+    - stages/project.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/projector
+    - posetriplet/views.py
+    - artifacts/round_0/imitated.zarr
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_0/pairs.zarr
+    metrics:
+    - artifacts/round_0/project.json:
+        cache: false
+  train_r0:
+    cmd: python stages/train.py --profile ${profile} --round 0 --pairs artifacts/round_0/pairs.zarr --out artifacts/round_0/estimator.pt
+      --metrics artifacts/round_0/train.json --test artifacts/data/test.zarr
+    deps:
+    - stages/train.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - artifacts/round_0/pairs.zarr
+    - artifacts/data/test.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_0/estimator.pt
+    metrics:
+    - artifacts/round_0/train.json:
+        cache: false
+  evaluate_r0:
+    cmd: python stages/evaluate.py --profile ${profile} --round 0 --model artifacts/round_0/estimator.pt --test artifacts/data/test.zarr
+      --out artifacts/round_0/test_estimate.zarr --metrics artifacts/round_0/eval.json
+    deps:
+    - stages/evaluate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - posetriplet/evaluation.py
+    - posetriplet/metrics.py
+    - artifacts/round_0/estimator.pt
+    - artifacts/data/test.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_0/test_estimate.zarr
+    metrics:
+    - artifacts/round_0/eval.json:
+        cache: false
+  estimate_r1:
+    cmd: python stages/estimate.py --profile ${profile} --round 1 --model artifacts/round_0/estimator.pt --input artifacts/data/train_2d.zarr
+      --out artifacts/round_1/estimated.zarr
+    deps:
+    - stages/estimate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - artifacts/round_0/estimator.pt
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_1/estimated.zarr
+  imitate_r1:
+    cmd: python stages/imitate.py --profile ${profile} --round 1 --reference artifacts/round_1/estimated.zarr --init-policy
+      artifacts/round_0/policy.pt --out artifacts/round_1/imitated.zarr --policy-out artifacts/round_1/policy.pt --metrics-out
+      artifacts/round_1/imitate.json
+    deps:
+    - stages/imitate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - artifacts/round_1/estimated.zarr
+    - artifacts/round_0/policy.pt
+    params:
+    - profile
+    outs:
+    - artifacts/round_1/imitated.zarr
+    - artifacts/round_1/policy.pt
+    metrics:
+    - artifacts/round_1/imitate.json:
+        cache: false
+  project_r1:
+    cmd: python stages/project.py --profile ${profile} --round 1 --motion artifacts/round_1/imitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_1/pairs.zarr --info artifacts/round_1/project.json
+    deps:
+    - stages/project.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/projector
+    - posetriplet/views.py
+    - artifacts/round_1/imitated.zarr
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_1/pairs.zarr
+    metrics:
+    - artifacts/round_1/project.json:
+        cache: false
+  train_r1:
+    cmd: python stages/train.py --profile ${profile} --round 1 --pairs artifacts/round_1/pairs.zarr --out artifacts/round_1/estimator.pt
+      --metrics artifacts/round_1/train.json --test artifacts/data/test.zarr --init artifacts/round_0/estimator.pt
+    deps:
+    - stages/train.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - artifacts/round_1/pairs.zarr
+    - artifacts/data/test.zarr
+    - artifacts/round_0/estimator.pt
+    params:
+    - profile
+    outs:
+    - artifacts/round_1/estimator.pt
+    metrics:
+    - artifacts/round_1/train.json:
+        cache: false
+  evaluate_r1:
+    cmd: python stages/evaluate.py --profile ${profile} --round 1 --model artifacts/round_1/estimator.pt --test artifacts/data/test.zarr
+      --out artifacts/round_1/test_estimate.zarr --metrics artifacts/round_1/eval.json
+    deps:
+    - stages/evaluate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - posetriplet/evaluation.py
+    - posetriplet/metrics.py
+    - artifacts/round_1/estimator.pt
+    - artifacts/data/test.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_1/test_estimate.zarr
+    metrics:
+    - artifacts/round_1/eval.json:
+        cache: false
+  report:
+    cmd: python stages/report.py --profile ${profile} --evaluations artifacts/round_0/eval.json artifacts/round_1/eval.json
+      --imitations artifacts/round_0/imitate.json artifacts/round_1/imitate.json --estimate artifacts/round_1/test_estimate.zarr
+      --test artifacts/data/test.zarr --table artifacts/report/rounds.json --plot artifacts/report/rounds.csv --gif artifacts/report/test_walk.gif
+    deps:
+    - stages/report.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/render.py
+    - artifacts/round_0/eval.json
+    - artifacts/round_1/eval.json
+    - artifacts/round_0/imitate.json
+    - artifacts/round_1/imitate.json
+    - artifacts/round_1/test_estimate.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/report/test_walk.gif
+    metrics:
+    - artifacts/report/rounds.json:
+        cache: false
+    plots:
+    - artifacts/report/rounds.csv:
+        cache: false
+plots:
+- Test error by round (mm):
+    x: round
+    y:
+      artifacts/report/rounds.csv:
+      - mpjpe
+      - pa_mpjpe
