@@ -14,45 +14,19 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..config import Config, to_dict
 from ..errors import InputError
+from ..formats import load_motion
 from ..store import MotionSet, atomic_path, make_provenance, read_store, write_store
 from .checkpoint import load_checkpoint, save_checkpoint
 from .data import WindowSampler, ray_slopes
 from .inference import estimate_sequences, evaluate_motion
 from .train import TrainResult, build_model, train
 from .world import camera_to_world_motion, has_extrinsics
-
-
-# --- reading inputs -----------------------------------------------------------------------
-
-def load_motion(path: str | Path) -> MotionSet:
-    """A motion store, a keypoint npz (``docs/formats.md``) or the demo mocap npz."""
-    path = Path(path)
-    if path.is_dir():
-        return read_store(path)
-    if not path.exists():
-        raise InputError(path, "no such file or store")
-    if path.suffix == ".npz" and _is_demo_mocap(path):
-        from ..formats.demo import load_demo_mocap
-
-        return load_demo_mocap(path)
-    from ..formats.keypoints import import_keypoints
-
-    return import_keypoints(path)
-
-
-def _is_demo_mocap(path: Path) -> bool:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return "clip_names" in data.files
-    except (zipfile.BadZipFile, ValueError, OSError):
-        return False  # the keypoint importer reports what is wrong with the file
 
 
 def _json(path: str | Path | None, payload: dict) -> None:
