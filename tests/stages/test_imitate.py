@@ -57,10 +57,9 @@ def test_imitate_stage_smoke_with_warm_start(tmp_path):
     assert motion2.attrs["provenance"]["inputs"]["init_policy"]["path"].endswith("first.pt")
 
     # and the simulated motion exports to BVH from its joint angles
-    result = subprocess.run([sys.executable, "-m", "posetriplet", "export", str(tmp_path / "first.zarr"),
-                             "--format", "bvh", "--out", str(tmp_path / "bvh")], cwd=ROOT, capture_output=True,
-                            text=True, env=ENV)
-    assert result.returncode == 0, result.stderr
+    from posetriplet.cli import main as cli
+
+    assert cli(["export", str(tmp_path / "first.zarr"), "--format", "bvh", "--out", str(tmp_path / "bvh")]) == 0
     bvh = read_bvh(tmp_path / "bvh" / "walk.bvh")
     assert len(bvh.motion) == motion.lengths[0]
     np.testing.assert_allclose(bvh.motion[:, 1], motion.split("qpos")[0][:, 2] * 100, atol=1e-3)
