@@ -22,10 +22,12 @@ class WorldConfig:
     """Quantile of the per-frame lowest ankle height taken as the contact height (robust to jumps)."""
     contact_band: float = 0.05
     """Frames whose lowest ankle is within this of the contact height count as ground contacts, metres."""
-    min_contact_spread: float = 0.25
+    min_contact_spread: float = 0.12
     """Standard deviation (metres) the contacts need along a direction before it is taken as horizontal."""
     max_plane_tilt_deg: float = 30.0
     """A contact spread direction is ignored when it tilts more than this out of the guessed horizontal."""
+    refine_rounds: int = 3
+    """Rounds of (pick contacts along the current up -> refit up) in the contact refinement."""
     initial_up: str = "camera"
     """First guess of up before the contact refinement: ``camera`` (level camera) or ``torso``."""
     max_torso_tilt_deg: float = 60.0
@@ -90,5 +92,9 @@ class TrainConfig:
     max_seconds: float = 0.0
     """Wall-clock budget; stops early when exceeded (0 = none). A budget makes the result
     depend on machine speed, so deterministic runs leave it at 0."""
+    num_threads: int = 0
+    """CPU threads of torch during training (0 = torch's default, one per core). On a shared
+    machine 1 can be much faster: measured here under a load of ~3.5 on 2 cores, a width-256
+    step took 170-230 ms on 1 thread and 430-680 ms on 2 (threads spin-wait for each other)."""
     seed: int = 0
     """Seed of the weight init, window draws, cameras, flips and dropout."""

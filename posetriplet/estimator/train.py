@@ -82,6 +82,11 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
     ``evaluate(model) -> dict`` (optional) is called every ``eval_every`` steps and at the
     end; its numbers go into the history.
     """
+    with torch_threads(config.num_threads):
+        return _train(model, sampler, config, evaluate, progress, log_every)
+
+
+def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_every: int) -> TrainResult:
     device = next(model.parameters()).device
     torch.manual_seed(config.seed)
     model.seed_dropout([config.seed, 3])
@@ -146,3 +151,22 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
             break
     model.eval()
     return TrainResult(model, history, time.perf_counter() - start, step + 1)
+
+
+class torch_threads:
+    """Context manager: run with ``n`` torch CPU threads (0 = leave as is), then restore."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self.before = None
+
+    def __enter__(self):
+        if self.n > 0:
+            self.before = torch.get_num_threads()
+            torch.set_num_threads(self.n)
+        return self
+
+    def __exit__(self, *exc):
+        if self.before is not None:
+            torch.set_num_threads(self.before)
+        return False

@@ -10,10 +10,10 @@
       roughly level (``initial_up = "camera"``, the default), or the mean torso
       direction (hip -> thorax unit vectors averaged over frames, ``"torso"``; replaced
       by the camera's up when more than ``max_torso_tilt_deg`` off it, as for crawling).
-      Measured on the 20 demo clips under 5 random cameras each (ground-truth joints):
-      after step b the camera guess is off the true up by 7.0 degrees (median; 90th
-      percentile 14), the torso guess by 16 (90th percentile 54): people lean, cameras
-      pitch less;
+      Measured on the 20 demo clips under 5 random cameras each (ground-truth joints),
+      the final up is off the true up by 6.2 degrees (median; 90th percentile 14) from the
+      camera guess (7.5 without step b), by 12.9 (90th percentile 39) from the torso
+      guess: people lean more than cameras pitch;
    b. a refinement from the ground contacts: in every frame the lower ankle along the
       current up is a candidate contact; frames whose lowest ankle is within
       ``contact_band`` of the ``ground_quantile`` height are contacts. Their positions lie
@@ -21,8 +21,11 @@
       ``min_contact_spread`` (standard deviation, metres) — and that is roughly
       horizontal (within ``max_plane_tilt_deg`` of perpendicular to the guess) — is made
       perpendicular to up. Two such directions give the plane normal outright; one (a
-      straight walk) fixes the tilt about that line and leaves the torso guess for the
-      other; none (standing in place) keeps the guess.
+      straight walk) fixes the tilt about that line and leaves the guess for the other
+      axis; none (standing in place) keeps the guess. Contacts are re-picked along the
+      refined up for ``refine_rounds`` rounds. (A walk towards a camera pitched 8 degrees
+      down: 1.9 degrees off after the refinement; the same walk across the view: 8.1 —
+      the walking line cannot tell the pitch about itself.)
 
    The world frame then has z = up, x = the camera's x axis made horizontal, y = z x x
    (so the camera looks roughly along +y), with the first frame's root above the origin.
@@ -76,24 +79,28 @@ def estimate_up(joints: np.ndarray, config: WorldConfig = WorldConfig()) -> tupl
             up, method = torso, "torso"
     elif config.initial_up != "camera":
         raise ValueError(f"unknown initial_up {config.initial_up!r}; known: camera, torso")
-    points, heights = _lowest_feet(joints, up)
-    ground = np.quantile(heights, config.ground_quantile)
-    contacts = points[heights <= ground + config.contact_band]
-    if len(contacts) < 3:
-        return up, method
-    centred = contacts - contacts.mean(axis=0)
-    _, singular, directions = np.linalg.svd(centred, full_matrices=False)
-    spread = singular / np.sqrt(len(contacts))
-    horizontal = [d for d, s in zip(directions[:2], spread[:2])
-                  if s >= config.min_contact_spread
-                  and abs(d @ up) <= np.sin(np.radians(config.max_plane_tilt_deg))]
-    if not horizontal:
-        return up, method
-    refined = up.copy()
-    for d in horizontal:  # orthonormal rows of the SVD: removing each projection is exact
-        refined -= (refined @ d) * d
-    refined = _unit(refined)
-    return refined, "plane" if len(horizontal) == 2 else f"{method}+line"
+    guess, refined_by = up, 0
+    # Contacts are picked by height along the current up, so a wrong guess picks a biased
+    # set; a few rounds of pick -> refit settle it (measured: 3 rounds, then no change).
+    for _ in range(config.refine_rounds):
+        points, heights = _lowest_feet(joints, up)
+        ground = np.quantile(heights, config.ground_quantile)
+        contacts = points[heights <= ground + config.contact_band]
+        if len(contacts) < 3:
+            break
+        centred = contacts - contacts.mean(axis=0)
+        _, singular, directions = np.linalg.svd(centred, full_matrices=False)
+        spread = singular / np.sqrt(len(contacts))
+        horizontal = [d for d, s in zip(directions[:2], spread[:2])
+                      if s >= config.min_contact_spread
+                      and abs(d @ guess) <= np.sin(np.radians(config.max_plane_tilt_deg))]
+        refined = guess.copy()
+        for d in horizontal:  # orthonormal rows of the SVD: removing each projection is exact
+            refined -= (refined @ d) * d
+        up, refined_by = _unit(refined), len(horizontal)
+    if refined_by == 2:
+        return up, "plane"
+    return up, f"{method}+line" if refined_by == 1 else method
 
 
 def level_rotation(up: np.ndarray) -> np.ndarray:

@@ -44,6 +44,9 @@ class ProjectConfig:
     """Adam learning rate of both GAN networks."""
     gan_channels: int = 128
     """Hidden width of the generator and the discriminator."""
+    gan_threads: int = 1
+    """CPU threads of torch while the GAN trains (0 = torch's default). Its nets are small:
+    measured under load on 2 shared cores, a 100-step run took 3.5 s on 1 thread, 37 s on 2."""
     noise_dim: int = 16
     """Noise inputs of the generator (different cameras for the same motion)."""
     bounds: CameraBounds = field(default_factory=CameraBounds)

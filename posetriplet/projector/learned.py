@@ -157,13 +157,24 @@ class GanResult:
 def train_camera_gan(motion_windows, real_windows, window: int, steps: int, batch_size: int = 64,
                      lr: float = 1e-4, channels: int = 128, noise_dim: int = 16,
                      bounds: CameraBounds | None = None, seed: int = 0, device=None,
-                     progress: bool = True, log_every: int = 50) -> GanResult:
+                     progress: bool = True, log_every: int = 50, num_threads: int = 1) -> GanResult:
     """Train the generator and discriminator.
 
     Args:
         motion_windows: ``sample(batch_size) -> (B, window, 17, 3)`` world windows of the 3D motion.
         real_windows: ``sample(batch_size) -> (B, window, 17, 2)`` ray-slope windows of the real 2D.
+        num_threads: torch CPU threads while training (0 = leave as is); the nets are small
+            enough that one thread wins on a shared machine.
     """
+    from ..estimator.train import torch_threads
+
+    with torch_threads(num_threads):
+        return _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, channels, noise_dim,
+                          bounds, seed, device, progress, log_every)
+
+
+def _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, channels, noise_dim, bounds, seed,
+               device, progress, log_every) -> GanResult:
     device = device or torch.device("cpu")
     torch.manual_seed(seed)
     gen = CameraGenerator(window, channels, noise_dim, bounds).to(device)

@@ -1,0 +1,54 @@
+import json
+
+import numpy as np
+import pytest
+
+from posetriplet.formats.demo import DEMO_PATH, DEMO_TEST_CLIPS
+
+
+@pytest.fixture(scope="module")
+def oracle(tmp_path_factory):
+    """A smoke-budget oracle checkpoint trained through the CLI on the demo training clips."""
+    from posetriplet.cli import main
+
+    tmp = tmp_path_factory.mktemp("oracle")
+    out = tmp / "oracle.pt"
+    code = main(["train-supervised", "--mocap", str(DEMO_PATH), "--out", str(out), "--profile", "smoke",
+                 "--exclude", ",".join(DEMO_TEST_CLIPS)])
+    assert code == 0
+    return out
+
+
+def test_train_supervised_writes_checkpoint_and_metrics(oracle):
+    import torch
+
+    payload = torch.load(oracle, weights_only=True)
+    assert payload["extra"]["excluded_clips"] == list(DEMO_TEST_CLIPS)
+    assert payload["config"]["train"]["steps"] == 6
+    metrics = json.loads(oracle.with_name("oracle.metrics.json").read_text())
+    assert metrics["steps"] == 6 and metrics["macs_per_frame"] > 0
+
+
+def test_estimate_npz_in_npz_out(run, tmp_path, oracle, keypoint_npz):
+    out = tmp_path / "est.npz"
+    code, stdout, err = run("estimate", "--model", oracle, "--input", keypoint_npz, "--out", out)
+    assert code == 0, err
+    data = np.load(out)
+    assert data["poses_3d_camera/a"].shape == (15, 17, 3) and data["poses_3d_camera/b"].shape == (9, 17, 3)
+    assert data["poses_3d/a"].shape == (15, 17, 3)
+    assert (data["poses_3d_camera/a"][..., 2] > 0).all()  # absolute: in front of the camera
+    code, _, err = run("estimate", "--model", oracle, "--input", keypoint_npz, "--out", tmp_path / "e.zarr",
+                       "--no-flip", "--profile", "smoke")
+    assert code == 0, err
+
+
+def test_estimate_bad_input(run, tmp_path, oracle):
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **{"keypoints/a": np.zeros((10, 16, 2), np.float32), "image_size": np.array([1000, 1000])})
+    code, _, err = run("estimate", "--model", oracle, "--input", bad, "--out", tmp_path / "o.npz")
+    assert code == 2 and err.startswith("error:") and "bad.npz" in err and err.count("\n") == 1
+    code, _, err = run("estimate", "--model", tmp_path / "none.pt", "--input", bad, "--out", tmp_path / "o.npz")
+    assert code == 2 and "no such checkpoint" in err
+    code, _, err = run("train-supervised", "--mocap", DEMO_PATH, "--out", tmp_path / "x.pt", "--profile", "smoke",
+                       "--exclude", "nope")
+    assert code == 2 and "nope" in err

@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from posetriplet.camera import CameraSampler
+from posetriplet.errors import InputError
+from posetriplet.formats.demo import load_demo_mocap
+from posetriplet.projector.config import ProjectConfig
+from posetriplet.projector.project import project_motion
+from posetriplet.views import view_motion
+
+TINY_GAN = dict(window=16, context=4, gan_steps=5, gan_batch_size=8, gan_channels=16, noise_dim=4)
+
+
+@pytest.fixture(scope="module")
+def clips():
+    motion = load_demo_mocap()
+    return motion.select([motion.index(n) for n in ("walk", "kick", "dance_a")])
+
+
+@pytest.fixture(scope="module")
+def real_2d(clips):
+    return view_motion(clips, CameraSampler(seed=7), 1, keep_3d=False)
+
+
+def test_heuristic_only(clips):
+    result = project_motion(clips, None, ProjectConfig(cameras_per_sequence=3, learned_fraction=0.0), progress=False)
+    pairs = result.pairs
+    assert len(pairs) == 9 and result.info["heuristic_views"] == 9 and result.info["learned_windows"] == 0
+    assert pairs.names[:3] == ["walk/cam0", "walk/cam1", "walk/cam2"]
+    assert {"joints_3d", "joints_3d_camera", "joints_2d", "confidence"} <= set(pairs.frames)
+    for seq, cam in zip(pairs, pairs.cameras()):
+        np.testing.assert_allclose(cam.project(seq["joints_3d"]), seq["joints_2d"], atol=1e-2)
+        assert (seq["joints_3d_camera"][..., 2] >= 1.0).all()
+
+
+def test_mixed_views_in_the_configured_ratio(clips, real_2d):
+    config = ProjectConfig(cameras_per_sequence=4, learned_fraction=0.5, **TINY_GAN)
+    result = project_motion(clips, real_2d, config, progress=False)
+    pairs, info = result.pairs, result.info
+    assert info["heuristic_views"] == 2 * len(clips)
+    heuristic = [n for n in pairs.names if "/cam" in n]
+    learned = [n for n in pairs.names if "/gan" in n]
+    assert len(heuristic) == 6 and len(learned) == info["learned_windows"] > 0
+    # Learned views cover each sequence in 16-frame windows plus 4 frames of context a side.
+    walk = clips.sequence("walk")["joints_3d"]
+    windows = [pairs.sequence(n) for n in pairs.names if n.startswith("walk/gan0/")]
+    assert len(windows) == int(np.ceil(len(walk) / 16))
+    assert len(windows[0]["joints_3d"]) == 20 and len(windows[1]["joints_3d"]) == 24
+    np.testing.assert_allclose(windows[1]["joints_3d"], walk[12:36], atol=1e-6)
+    for seq, cam in zip(pairs, pairs.cameras()):
+        np.testing.assert_allclose(cam.project(seq["joints_3d"]), seq["joints_2d"], atol=1e-2)
+        assert (seq["joints_3d_camera"][..., 2] >= 1.0).all()
+        assert np.isfinite(seq["joints_2d"]).all()
+    assert len(info["gan_history"]) >= 1
+
+
+def test_project_is_deterministic(clips, real_2d):
+    config = ProjectConfig(cameras_per_sequence=2, learned_fraction=0.5, **TINY_GAN)
+    a = project_motion(clips, real_2d, config, progress=False).pairs
+    b = project_motion(clips, real_2d, config, progress=False).pairs
+    assert a.names == b.names
+    np.testing.assert_array_equal(a.frames["joints_2d"], b.frames["joints_2d"])
+
+
+def test_bad_input(clips):
+    with pytest.raises(InputError, match="real 2D"):
+        project_motion(clips, None, ProjectConfig(learned_fraction=0.5), progress=False, source="m.zarr")
+    with pytest.raises(InputError, match="learned_fraction"):
+        project_motion(clips, None, ProjectConfig(learned_fraction=1.5), progress=False)
+    two_d = view_motion(clips, CameraSampler(seed=0), 1, keep_3d=False)
+    with pytest.raises(InputError, match="m.zarr: no joints_3d"):
+        project_motion(two_d, None, ProjectConfig(learned_fraction=0.0), progress=False, source="m.zarr")
