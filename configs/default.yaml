@@ -14,7 +14,7 @@ imitator:
   # 1/150 s physics x 5 substeps = 30 Hz control (measured stable, benchmarks/imitator_baseline.py).
   env: {num_threads: 2, max_episode_steps: 300}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
-# minutes on 2 cores; the paper's width 1024 is compute-starved here.
+# minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
 estimator: {channels: 256, filter_widths: [3, 3, 3]}
-train: {steps: 3000, batch_size: 512}
+train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794}
 project: {cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}

@@ -80,8 +80,10 @@ class TrainConfig:
     """Maximum gradient norm (0 disables clipping)."""
     flip_probability: float = 0.5
     """Probability that a training window is left/right mirrored (0 disables flip augmentation)."""
-    pose_loss: str = "mse"
-    """Root-relative pose loss: ``mse`` or ``mpjpe``."""
+    pose_loss: str = "mpjpe"
+    """Root-relative pose loss: ``mpjpe`` (VideoPose3D's; the default) or ``mse`` (squared
+    error). Measured on the demo oracle after 600 steps (one seed each): P1/P2 95/79 mm
+    with ``mpjpe``, 104/84 mm with ``mse``."""
     trajectory_weight: float = 1.0
     """Weight of the inverse-depth-weighted trajectory loss against the pose loss."""
     cameras_per_sequence: int = 0

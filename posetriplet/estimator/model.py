@@ -142,14 +142,25 @@ class TemporalModel(nn.Module):
             raise ValueError(f"expected (B, T >= {self.receptive_field}, {J}, 2) keypoints, "
                              f"got {tuple(slopes.shape)}")
         x = self._standardize(slopes).transpose(1, 2)  # (B, 34, T)
-        x = self._act(self._bn(F.conv1d(x, self.expand), self.expand_bn))
+        if self.training:
+            def layer(x, weight, bn, dilation=1):
+                return self._act(self._bn(F.conv1d(x, weight, dilation=dilation), bn))
+        else:
+            # Inference: batch norm folded into the convolution (one fused conv + bias) and
+            # ReLU / residual in place. On CPU the elementwise passes over fresh tensors
+            # cost a quarter of the time otherwise (measured at width 256).
+            def layer(x, weight, bn, dilation=1):
+                scale = bn.weight * torch.rsqrt(bn.running_var + bn.eps)
+                bias = bn.bias - bn.running_mean * scale
+                return F.conv1d(x, weight * scale[:, None, None], bias, dilation=dilation).clamp_min_(0.0)
+        x = layer(x, self.expand, self.expand_bn)
         dilation = self.filter_widths[0]
         for i, w in enumerate(self.filter_widths[1:]):
             pad = (w - 1) // 2 * dilation
             residual = x[:, :, pad:x.shape[2] - pad]
-            x = self._act(self._bn(F.conv1d(x, self.temporal[i], dilation=dilation), self.temporal_bn[i]))
-            x = self._act(self._bn(F.conv1d(x, self.pointwise[i]), self.pointwise_bn[i]))
-            x = residual + x
+            x = layer(x, self.temporal[i], self.temporal_bn[i], dilation)
+            x = layer(x, self.pointwise[i], self.pointwise_bn[i])
+            x = x.add_(residual) if not self.training else residual + x
             dilation *= w
         pose = self.pose_head(x).transpose(1, 2)
         root = self.root_head(x).transpose(1, 2)

@@ -8,8 +8,8 @@ inputs and targets together).
 
 Losses (camera frame, metres):
 
-- pose: root-relative joints, mean squared error (``pose_loss = "mse"``, the default)
-  or VideoPose3D's MPJPE (``"mpjpe"``);
+- pose: root-relative joints, VideoPose3D's MPJPE (``pose_loss = "mpjpe"``, the default)
+  or the mean squared error (``"mse"``);
 - trajectory: :func:`trajectory_loss`, the root's Euclidean error weighted by the inverse
   of its true depth (VideoPose3D's ``weighted_mpjpe`` with ``w = 1 / z``): a 10 cm error
   at 10 m costs as much as 5 cm at 5 m, matching what the image can resolve.

@@ -1,0 +1,101 @@
+"""The supervised oracle on the demo data: train on the training clips' 3D, test on the test clips' 2D.
+
+    python benchmarks/estimator_oracle.py [--profile default] [--steps N] [--threads N]
+                                          [--max-minutes M] [--out oracle.pt]
+
+Trains the default estimator (``posetriplet train-supervised``'s library call) on the real
+3D motion of the demo training clips (every clip but walk, run, jump, kick, punch and
+walker_turn_left0), each training window seen by a fresh heuristic random camera, and
+evaluates on the 2D of the six test clips as the ``prepare`` stage views them (same
+camera seed, so the numbers match ``artifacts/data/test.zarr``): MPJPE (P1, root-relative)
+and PA-MPJPE (P2) in millimetres over all test frames, with test-time flip.
+
+Reports the wall time of training (on this machine, under whatever load it carries: the
+load averages are printed alongside) and the P1/P2 curve of the periodic evaluations.
+The last line printed is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from posetriplet.camera import CameraSampler  # noqa: E402
+from posetriplet.config import load_config  # noqa: E402
+from posetriplet.formats.demo import load_demo_mocap, split_demo  # noqa: E402
+from posetriplet.views import view_motion  # noqa: E402
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--profile", default="default")
+    p.add_argument("--steps", type=int, help="override train.steps")
+    p.add_argument("--threads", type=int, help="override train.num_threads (0 = torch's default)")
+    p.add_argument("--max-minutes", type=float, default=15.0, help="stop training after this long (0 = no limit)")
+    p.add_argument("--out", type=Path, help="also save the checkpoint here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args()
+
+    train_over = {"max_seconds": 60.0 * args.max_minutes}
+    if args.steps is not None:
+        train_over["steps"] = args.steps
+    if args.threads is not None:
+        train_over["num_threads"] = args.threads
+    config = load_config(args.profile, {"train": train_over})
+
+    from posetriplet.estimator.checkpoint import save_checkpoint
+    from posetriplet.estimator.jobs import _settings, train_supervised
+
+    motion = load_demo_mocap(config.prepare.mocap, fps=config.prepare.fps)
+    train, test_3d = split_demo(motion, config.prepare.test_clips)
+    # The prepare stage's test views: the same sampler stream (seed [prepare.seed, 2]).
+    test = view_motion(test_3d, CameraSampler(config.camera, seed=[config.prepare.seed, 2]), 1, keep_3d=True)
+
+    load_before = os.getloadavg()
+    start = time.perf_counter()
+    result, summary = train_supervised(train, config, test, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    if args.out is not None:
+        save_checkpoint(args.out, result.model, _settings(config), None, result.history,
+                        {"test": summary["test"], "benchmark": "estimator_oracle"})
+    test_result = summary["test"]
+    curve = [{k: h[k] for k in ("step", "seconds", "mpjpe", "pa_mpjpe") if k in h}
+             for h in result.history if "mpjpe" in h]
+    out = {
+        "benchmark": "estimator_oracle",
+        "profile": args.profile,
+        "train_clips": sorted(set(train.sources)),
+        "test_clips": sorted(set(test.sources)),
+        "train_frames": train.num_frames,
+        "test_frames": test.num_frames,
+        "channels": config.estimator.channels,
+        "receptive_field": config.estimator.receptive_field,
+        "steps_run": result.steps,
+        "steps_configured": config.train.steps,
+        "stopped_by_time_limit": result.steps < config.train.steps,
+        "batch_size": config.train.batch_size,
+        "threads": config.train.num_threads,
+        "train_seconds": result.seconds,
+        "wall_seconds": wall,
+        "windows_per_second": result.steps * config.train.batch_size / result.seconds,
+        "mpjpe_mm": test_result["mpjpe"],
+        "pa_mpjpe_mm": test_result["pa_mpjpe"],
+        "n_mpjpe_mm": test_result["n_mpjpe"],
+        "root_error_mm": test_result["root_error"],
+        "per_sequence_mm": test_result["per_sequence"],
+        "curve": curve,
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        "cpu_count": os.cpu_count(),
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
