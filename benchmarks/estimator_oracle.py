@@ -32,6 +32,36 @@ from posetriplet.formats.demo import load_demo_mocap, split_demo  # noqa: E402
 from posetriplet.views import view_motion  # noqa: E402
 
 
+def world_recovery(model, test, config) -> dict:
+    """How well ``estimate`` turns the oracle's camera-frame estimates of the test clips into
+    world motion, without the test cameras' extrinsics (up and ground from the motion) and
+    with them: angle between recovered and true up, mean height error of the joints."""
+    import dataclasses
+
+    import numpy as np
+
+    from posetriplet.estimator.jobs import estimate_motion, humanoid_body
+
+    lengths, ankle = humanoid_body(config)
+    out = {}
+    for name, use in (("without_extrinsics", False), ("with_extrinsics", True)):
+        world_cfg = dataclasses.replace(config.estimator.world, use_extrinsics=use, ankle_height=ankle)
+        est = estimate_motion(model, test, world_cfg, lengths, progress=False)
+        tilts, heights = {}, {}
+        for i, seq_name in enumerate(test.names):
+            r_est = est.sequences["camera_rotation"][i]
+            r_true = test.sequences["camera_rotation"][i]
+            cos = float(np.clip((r_est @ [0, 0, 1.0]) @ (r_true @ [0, 0, 1.0]), -1, 1))
+            tilts[seq_name] = float(np.degrees(np.arccos(cos)))
+            z_est = est.sequence(i)["joints_3d"][..., 2]
+            z_true = test.sequence(i)["joints_3d"][..., 2]
+            heights[seq_name] = 1000 * float(np.abs(z_est - z_true).mean())
+        out[name] = {"up_error_deg": tilts, "up_error_deg_median": float(np.median(list(tilts.values()))),
+                     "height_error_mm": heights,
+                     "height_error_mm_mean": float(np.mean(list(heights.values())))}
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--profile", default="default")
@@ -65,6 +95,7 @@ def main() -> None:
         save_checkpoint(args.out, result.model, _settings(config), None, result.history,
                         {"test": summary["test"], "benchmark": "estimator_oracle"})
     test_result = summary["test"]
+    world = world_recovery(result.model, test, config)
     curve = [{k: h[k] for k in ("step", "seconds", "mpjpe", "pa_mpjpe") if k in h}
              for h in result.history if "mpjpe" in h]
     out = {
@@ -90,6 +121,7 @@ def main() -> None:
         "root_error_mm": test_result["root_error"],
         "per_sequence_mm": test_result["per_sequence"],
         "curve": curve,
+        "world_recovery": world,
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(),
         "cpu_count": os.cpu_count(),

@@ -10,8 +10,9 @@ it reports medians. Inference runs the full-sequence (dilated) form on a batch o
 sequences without test-time flip (flip doubles the work: half the frames/s). Training runs
 the single-frame (strided) form at the default batch size, forward + backward + Adam, with
 and without drawing fresh projected windows (the sampler's cost is part of real training).
-Memory peak is the process's peak resident set (``VmHWM``, reset before training) during
-training at the default batch size, minus the resident set before it.
+Memory peak is measured in a fresh process: its peak resident set (``VmHWM``, reset
+before training) during five training steps at the default batch size, and that minus
+the resident set before training (model, optimiser state and activations).
 
 The last line printed is one JSON object.
 """
@@ -155,12 +156,17 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--frames", type=int, default=4096, help="frames per inference sequence")
     p.add_argument("--sequences", type=int, default=8, help="sequences per inference batch")
+    p.add_argument("--memory-only", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     config = load_config("default")
     batch = config.train.batch_size
     train_clips, _ = split_demo(load_demo_mocap())
+    if args.memory_only:  # a fresh process, so the peak is training's and not an earlier model's
+        sampler = ProjectedWindowSampler.from_motion(train_clips, config.estimator.receptive_field, seed=0)
+        print(json.dumps(training_memory(config.estimator, batch, sampler)))
+        return
     load_before = os.getloadavg()
     start = time.perf_counter()
     results = {}
@@ -177,8 +183,11 @@ def main() -> None:
                                 max(2, args.repeats // 2) if big else args.repeats, sampler, train=not big)
         print(name, json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in results[name].items()}),
               flush=True)
-    sampler = ProjectedWindowSampler.from_motion(train_clips, config.estimator.receptive_field, seed=0)
-    results["default"].update(training_memory(config.estimator, batch, sampler))
+    import subprocess
+
+    memory = subprocess.run([sys.executable, __file__, "--memory-only", "--threads", str(torch.get_num_threads())],
+                            capture_output=True, text=True, check=True)
+    results["default"].update(json.loads(memory.stdout.strip().splitlines()[-1]))
     out = {
         "benchmark": "estimator_throughput",
         "threads": torch.get_num_threads(),

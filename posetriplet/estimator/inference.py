@@ -90,30 +90,25 @@ def estimate_sequences(model: TemporalModel, sequences: list[np.ndarray], source
 def evaluate_motion(model: TemporalModel, motion, source=None, **kwargs) -> dict:
     """Accuracy of ``model`` on a motion set with 2D input and camera-frame 3D ground truth.
 
-    Returns millimetres, averaged over every frame of every sequence: ``mpjpe`` (P1,
-    root-relative), ``pa_mpjpe`` (P2), ``n_mpjpe``, ``root_error`` (absolute root position,
-    camera frame), and ``per_sequence`` P1/P2.
+    The numbers of :func:`posetriplet.evaluation.accuracy` (millimetres, over every frame of
+    every sequence: ``mpjpe`` P1 root-relative, ``pa_mpjpe`` P2, ``n_mpjpe``, ``pck150``,
+    ``auc``) plus ``root_error`` (absolute root position, camera frame, mm) and
+    ``per_sequence`` P1/P2.
     """
-    from .. import metrics
+    from ..evaluation import accuracy
     from .data import ray_slopes
 
     if "joints_3d_camera" not in motion.frames:
         raise InputError(source, "no joints_3d_camera ground truth to evaluate against")
     slopes = np.split(ray_slopes(motion, source), motion.offsets[1:-1])
-    truth = motion.split("joints_3d_camera")
-    preds = estimate_sequences(model, slopes, source, motion.names, **kwargs)
-    pred_all = np.concatenate(preds).astype(np.float64)
-    true_all = np.concatenate(truth).astype(np.float64)
-    rel_p, rel_t = metrics.root_relative(pred_all), metrics.root_relative(true_all)
+    truth = [t.astype(np.float64) for t in motion.split("joints_3d_camera")]
+    preds = [p.astype(np.float64) for p in estimate_sequences(model, slopes, source, motion.names, **kwargs)]
+    pred_all, true_all = np.concatenate(preds), np.concatenate(truth)
     per_sequence = {}
     for name, p, t in zip(motion.names, preds, truth):
-        p, t = metrics.root_relative(p.astype(np.float64)), metrics.root_relative(t.astype(np.float64))
-        per_sequence[name] = {"mpjpe": 1000 * float(metrics.mpjpe(p, t)),
-                              "pa_mpjpe": 1000 * float(metrics.pa_mpjpe(p, t))}
-    return {
-        "mpjpe": 1000 * float(metrics.mpjpe(rel_p, rel_t)),
-        "pa_mpjpe": 1000 * float(metrics.pa_mpjpe(rel_p, rel_t)),
-        "n_mpjpe": 1000 * float(metrics.n_mpjpe(rel_p, rel_t)),
-        "root_error": 1000 * float(np.linalg.norm(pred_all[:, 0] - true_all[:, 0], axis=-1).mean()),
-        "per_sequence": per_sequence,
-    }
+        acc = accuracy(p, t)
+        per_sequence[name] = {"mpjpe": acc["mpjpe"], "pa_mpjpe": acc["pa_mpjpe"]}
+    out = {k: v for k, v in accuracy(pred_all, true_all).items() if k != "frames"}
+    out["root_error"] = 1000 * float(np.linalg.norm(pred_all[:, 0] - true_all[:, 0], axis=-1).mean())
+    out["per_sequence"] = per_sequence
+    return out
