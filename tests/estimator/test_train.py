@@ -54,7 +54,7 @@ def walk():
 
 def tiny_run(walk, seed=0, steps=30):
     est = EstimatorConfig(filter_widths=(3, 3), channels=32)
-    cfg = TrainConfig(steps=steps, batch_size=64, lr=3e-3, seed=seed, decay_every=10)
+    cfg = TrainConfig(steps=steps, batch_size=64, lr=3e-3, seed=seed, decay_every=10, num_threads=1)
     model = build_model(est, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 1]), seed)
     result = train(model, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 2]), cfg, progress=False,
                    log_every=5)
