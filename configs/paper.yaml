@@ -11,6 +11,7 @@ imitator:
   humanoid: {timestep: 0.0022222222222222222}
   env: {substeps: 15, num_threads: 0}
 # VideoPose3D's sizes: width 1024, receptive field 243, batch 1024.
-estimator: {channels: 1024, filter_widths: [3, 3, 3, 3, 3]}
-train: {steps: 60000, batch_size: 1024, decay_every: 1000, eval_every: 5000}
+# All cores (the paper's sizes are for a GPU or a many-core machine, not a shared laptop).
+estimator: {channels: 1024, filter_widths: [3, 3, 3, 3, 3], num_threads: 0}
+train: {steps: 60000, batch_size: 1024, decay_every: 1000, eval_every: 5000, num_threads: 0}
 project: {cameras_per_sequence: 8, gan_steps: 5000, window: 81, context: 121, gan_channels: 256}

@@ -52,6 +52,8 @@ class EstimatorConfig:
     """Dropout probability after every hidden layer (VideoPose3D: 0.25)."""
     test_flip: bool = True
     """Average the prediction with that of the left/right-mirrored input at inference."""
+    num_threads: int = 1
+    """CPU threads of torch at inference (0 = torch's default); see :mod:`.threads`."""
     chunk_frames: int = 8192
     """Inference runs long sequences in chunks of this many output frames (bounds memory)."""
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -94,9 +96,9 @@ class TrainConfig:
     max_seconds: float = 0.0
     """Wall-clock budget; stops early when exceeded (0 = none). A budget makes the result
     depend on machine speed, so deterministic runs leave it at 0."""
-    num_threads: int = 0
-    """CPU threads of torch during training (0 = torch's default, one per core). On a shared
-    machine 1 can be much faster: measured here under a load of ~3.5 on 2 cores, a width-256
-    step took 170-230 ms on 1 thread and 430-680 ms on 2 (threads spin-wait for each other)."""
+    num_threads: int = 1
+    """CPU threads of torch during training (0 = torch's default, one per core). One is the
+    default: on the shared 2-core machine it trained the width-256 model 14x faster than two
+    (6,100 vs 420 frames/s, see :mod:`posetriplet.estimator.threads`)."""
     seed: int = 0
     """Seed of the weight init, window draws, cameras, flips and dropout."""

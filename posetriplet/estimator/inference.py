@@ -21,6 +21,7 @@ from .. import skeleton
 from ..errors import InputError
 from .data import flip_keypoints, flip_points, flip_root
 from .model import TemporalModel
+from .threads import torch_threads
 
 
 def pad_edges(slopes: np.ndarray, pad: int) -> np.ndarray:
@@ -42,11 +43,15 @@ def check_keypoints(slopes: np.ndarray, source=None, name: str | None = None) ->
     return slopes.astype(np.float32)
 
 
-@torch.no_grad()
 def predict(model: TemporalModel, slopes: np.ndarray, test_flip: bool | None = None,
             chunk_frames: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame pose ``(T, 17, 3)`` (root-relative) and root ``(T, 3)`` of one sequence
-    of ray slopes ``(T, 17, 2)``."""
+    of ray slopes ``(T, 17, 2)``, with ``model.config.num_threads`` CPU threads."""
+    with torch_threads(model.config.num_threads), torch.no_grad():
+        return _predict(model, slopes, test_flip, chunk_frames)
+
+
+def _predict(model, slopes, test_flip, chunk_frames):
     model.eval()
     device = next(model.parameters()).device
     test_flip = model.config.test_flip if test_flip is None else test_flip

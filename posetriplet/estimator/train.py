@@ -33,6 +33,7 @@ from .. import metrics
 from .data import flip_keypoints, flip_points
 from .config import EstimatorConfig, TrainConfig
 from .model import TemporalModel
+from .threads import torch_threads
 
 
 def pose_loss(predicted: torch.Tensor, target: torch.Tensor, kind: str = "mse") -> torch.Tensor:
@@ -152,21 +153,3 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     model.eval()
     return TrainResult(model, history, time.perf_counter() - start, step + 1)
 
-
-class torch_threads:
-    """Context manager: run with ``n`` torch CPU threads (0 = leave as is), then restore."""
-
-    def __init__(self, n: int):
-        self.n = int(n)
-        self.before = None
-
-    def __enter__(self):
-        if self.n > 0:
-            self.before = torch.get_num_threads()
-            torch.set_num_threads(self.n)
-        return self
-
-    def __exit__(self, *exc):
-        if self.before is not None:
-            torch.set_num_threads(self.before)
-        return False

@@ -78,13 +78,15 @@ def _look_at_batch(eye: np.ndarray, target: np.ndarray, roll: np.ndarray):
 
 
 def sample_cameras(config: CameraSamplerConfig, rng: np.random.Generator, joints_world: np.ndarray,
-                   centres: np.ndarray | None = None, max_tries: int = 20):
+                   centres: np.ndarray | None = None, max_tries: int = 20, strict: bool = True):
     """One random camera per window of ``joints_world`` ``(B, T, 17, 3)``, vectorised.
 
     The ranges and their meaning are :class:`posetriplet.camera.CameraSampler`'s, around
     ``centres`` ``(B, 2)`` (default: each window's mean root position); windows whose
-    nearest joint would be closer than ``min_depth`` are redrawn.
-    Returns ``rotation (B, 3, 3)``, ``translation (B, 3)``, ``intrinsics (B, 4)``.
+    nearest joint would be closer than ``min_depth`` are redrawn up to ``max_tries`` times.
+    Returns ``rotation (B, 3, 3)``, ``translation (B, 3)``, ``intrinsics (B, 4)``; with
+    ``strict=False`` also a mask ``(B,)`` of the windows that got a camera (the others
+    are zeros) instead of raising ``ValueError``.
     """
     cfg = config
     b = len(joints_world)
@@ -112,9 +114,15 @@ def sample_cameras(config: CameraSamplerConfig, rng: np.random.Generator, joints
                                          np.full(n, cfg.image_size[1] / 2)], -1)[ok]
         todo = todo[~ok]
         if not len(todo):
-            return rotation, translation, intrinsics
-    raise ValueError(f"no camera keeps every joint {cfg.min_depth} m in front of it after {max_tries} "
-                     "tries; the motion travels further than the sampler's distance range")
+            break
+    if strict and len(todo):
+        raise ValueError(f"no camera keeps every joint {cfg.min_depth} m in front of it after {max_tries} "
+                         "tries; the motion travels further than the sampler's distance range")
+    if strict:
+        return rotation, translation, intrinsics
+    valid = np.ones(b, dtype=bool)
+    valid[todo] = False
+    return rotation, translation, intrinsics, valid
 
 
 class ProjectedWindowSampler:
@@ -123,7 +131,9 @@ class ProjectedWindowSampler:
     The camera of a window is placed around the mean root position of the window's whole
     sequence, as :class:`posetriplet.camera.CameraSampler` places a sequence's camera: a
     subject that travels then appears off-centre and nearer or farther, as in a real
-    video and in the test views. (Centring every camera on the window itself instead
+    video and in the test views. A window that no camera around its sequence's centre can
+    see (the subject walks past the camera's distance, e.g. a 10 s straight path) gets
+    a camera around its own mean root instead. (Centring every camera on the window itself instead
     was measured to cost 73 mm of test P1 on the demo test clips — 168 vs 95 mm after 600
     steps — from never seeing off-centre people.)
 
@@ -157,7 +167,11 @@ class ProjectedWindowSampler:
         windows = self.joints[self._window_indices(self.offsets, centres, self.receptive_field)]
         windows = augment_bone_lengths(windows, self.rng, self.bone_global, self.bone_per_bone)
         sequence = np.searchsorted(self.offsets, centres, side="right") - 1
-        rotation, translation, _ = sample_cameras(self.camera, self.rng, windows, self.sequence_centres[sequence])
+        rotation, translation, _, ok = sample_cameras(self.camera, self.rng, windows,
+                                                      self.sequence_centres[sequence], max_tries=8, strict=False)
+        if not ok.all():
+            r, t, _ = sample_cameras(self.camera, self.rng, windows[~ok])
+            rotation[~ok], translation[~ok] = r, t
         b = len(windows)
         cam = windows.reshape(b, -1, 3) @ rotation.transpose(0, 2, 1).astype(np.float32) \
             + translation[:, None, :].astype(np.float32)

@@ -166,7 +166,7 @@ def train_camera_gan(motion_windows, real_windows, window: int, steps: int, batc
         num_threads: torch CPU threads while training (0 = leave as is); the nets are small
             enough that one thread wins on a shared machine.
     """
-    from ..estimator.train import torch_threads
+    from ..estimator.threads import torch_threads
 
     with torch_threads(num_threads):
         return _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, channels, noise_dim,

@@ -5,7 +5,9 @@ Each 3D sequence is seen ``cameras_per_sequence`` times; of those views, a share
 cameras and the rest heuristic ones:
 
 - a **heuristic** view is the whole sequence under one random camera of the foundation's
-  sampler (:func:`.heuristic.project_heuristic`), named ``<name>/cam<k>``;
+  sampler, named ``<name>/cam<k>``; a sequence that travels further than any camera of
+  the sampler's distance range can see is halved until each piece can be seen, and the
+  pieces are named ``<name>/cam<k>/<j>`` (counted as ``heuristic_splits``);
 - a **learned** view cuts the sequence into windows of ``window`` frames and gives each
   window the camera the generator (:mod:`.learned`, trained here against the real
   unlabeled 2D) regresses for it. Every window is written as its own sequence
@@ -46,6 +48,19 @@ def _learned_counts(n_seq: int, config: ProjectConfig, rng: np.random.Generator)
     return base + (rng.random(n_seq) < exact - base).astype(int)
 
 
+def _heuristic_pieces(joints: np.ndarray, sampler: CameraSampler, start: int = 0) -> list[tuple[int, Camera]]:
+    """``[(first frame, camera), ...]``: one camera for the whole sequence, or — when the
+    motion travels too far for any camera of the sampler's range to see all of it — the
+    sequence halved until every piece has one."""
+    try:
+        return [(start, sampler.sample(joints))]
+    except ValueError:
+        if len(joints) < 2:
+            raise
+    half = len(joints) // 2
+    return _heuristic_pieces(joints[:half], sampler, start) + _heuristic_pieces(joints[half:], sampler, start + half)
+
+
 def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: ProjectConfig,
                    camera: CameraSamplerConfig | None = None, device=None, progress: bool = True,
                    source=None) -> ProjectResult:
@@ -62,7 +77,8 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
     rng = np.random.default_rng([config.seed, 11])
     sampler = CameraSampler(camera, seed=np.random.default_rng([config.seed, 12]))
     learned = _learned_counts(len(motion), config, rng) if config.learned_fraction > 0 else np.zeros(len(motion), int)
-    info: dict = {"heuristic_views": 0, "learned_windows": 0, "learned_fallbacks": 0, "gan_history": []}
+    info: dict = {"heuristic_views": 0, "heuristic_splits": 0, "learned_windows": 0, "learned_fallbacks": 0,
+                  "gan_history": []}
 
     generator = None
     if learned.sum() > 0:
@@ -92,8 +108,13 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
         for k in range(config.cameras_per_sequence):
             joints = augment_bone_lengths(joints_all[None], rng, config.bone_global, config.bone_per_bone)[0]
             if k >= learned[i]:
-                add(f"{seq['name']}/cam{k}", seq["source"], joints, sampler.sample(joints), rates[i])
+                pieces = _heuristic_pieces(joints, sampler)
+                for j, (start, cam) in enumerate(pieces):
+                    stop = pieces[j + 1][0] if j + 1 < len(pieces) else len(joints)
+                    suffix = f"/{j}" if len(pieces) > 1 else ""
+                    add(f"{seq['name']}/cam{k}{suffix}", seq["source"], joints[start:stop], cam, rates[i])
                 info["heuristic_views"] += 1
+                info["heuristic_splits"] += len(pieces) - 1
                 continue
             t = len(joints)
             starts = np.arange(0, t, config.window)

@@ -70,3 +70,38 @@ def test_bad_input(clips):
     two_d = view_motion(clips, CameraSampler(seed=0), 1, keep_3d=False)
     with pytest.raises(InputError, match="m.zarr: no joints_3d"):
         project_motion(two_d, None, ProjectConfig(learned_fraction=0.0), progress=False, source="m.zarr")
+
+
+def circle_walk(clips, frames=120, radius=6.0):
+    """The walk clip's poses carried once around a 6 m circle: every camera the sampler can
+    place (4-6.5 m from the path's centre) stands on or next to the path."""
+    walk = clips.sequence("walk")["joints_3d"].astype(np.float64)
+    poses = walk[np.arange(frames) % len(walk)]
+    poses = poses - poses[:, :1] * [1.0, 1.0, 0.0]
+    angle = np.linspace(0.0, 2 * np.pi, frames, endpoint=False)
+    path = np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(frames)], -1)
+    from posetriplet.store import MotionSet
+
+    return MotionSet.from_sequences(["long"], [{"joints_3d": (poses + path[:, None]).astype(np.float32)}],
+                                    per_sequence={"fps": np.array([30.0])}, fps=30.0)
+
+
+def test_motion_longer_than_any_camera_can_see_is_split(clips):
+    motion = circle_walk(clips)
+    with pytest.raises(ValueError):
+        CameraSampler(seed=0).sample(motion.frames["joints_3d"])  # one camera cannot see all of it
+    result = project_motion(motion, None, ProjectConfig(cameras_per_sequence=2, learned_fraction=0.0),
+                            progress=False)
+    pairs = result.pairs
+    assert result.info["heuristic_splits"] > 0 and pairs.num_frames == 2 * motion.num_frames
+    assert all(n.startswith(("long/cam0/", "long/cam1/")) for n in pairs.names)
+    for seq, cam in zip(pairs, pairs.cameras()):
+        assert (cam.world_to_camera(seq["joints_3d"])[..., 2] >= 1.0).all()
+
+
+def test_training_windows_of_a_long_motion_all_get_cameras(clips):
+    from posetriplet.projector.heuristic import ProjectedWindowSampler
+
+    sampler = ProjectedWindowSampler.from_motion(circle_walk(clips), 27, seed=0)
+    slopes, points = sampler.sample(256)
+    assert np.isfinite(slopes).all() and points[..., 2].min() >= 1.0
