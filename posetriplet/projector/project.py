@@ -74,6 +74,10 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
     if not 0.0 <= config.learned_fraction <= 1.0:
         raise InputError(source, f"learned_fraction must be in [0, 1], got {config.learned_fraction}")
     camera = camera or CameraSamplerConfig()
+    if device is None:
+        from ..estimator.train import default_device
+
+        device = default_device()
     rng = np.random.default_rng([config.seed, 11])
     sampler = CameraSampler(camera, seed=np.random.default_rng([config.seed, 12]))
     learned = _learned_counts(len(motion), config, rng) if config.learned_fraction > 0 else np.zeros(len(motion), int)
