@@ -32,6 +32,7 @@ stages:
     - posetriplet/camera.py
     - posetriplet/imitator
     - posetriplet/humanoid
+    - posetriplet/metrics.py
     params:
     - profile
     outs:
@@ -141,6 +142,7 @@ stages:
     - posetriplet/camera.py
     - posetriplet/imitator
     - posetriplet/humanoid
+    - posetriplet/metrics.py
     - artifacts/round_1/estimated.zarr
     - artifacts/round_0/policy.pt
     params:

@@ -6,7 +6,9 @@ ppo:
   # learning rate moved the policy by KL ~1 per batch (measured); the KL guard stops an epoch early.
   network: {hidden: [256, 256], init_log_std: -2.3}
   optim: {epochs: 4, minibatch_size: 1024, actor_lr: 5.0e-5, target_kl: 0.02, critic_warmup_batches: 3}
-  budget: {total_frames: 2000000}
+  # About 6 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
+  # two-round demo finishes in well under an hour; benchmarks/imitator_tracking.py trains 20 min.
+  budget: {total_frames: 600000}
   # Clone the no-learning controller first: a from-scratch policy cannot learn balance in a
   # CPU budget of minutes (the paper's budget was thousands of 50k-sample iterations).
   pretrain: {frames: 40000}

@@ -58,7 +58,7 @@ class Stage:
 
 
 ESTIMATOR_CODE = ("posetriplet/estimator", "stages/train.py")
-IMITATOR_CODE = ("posetriplet/imitator", "posetriplet/humanoid")
+IMITATOR_CODE = ("posetriplet/imitator", "posetriplet/humanoid", "posetriplet/metrics.py")
 PROJECTOR_CODE = ("posetriplet/projector", "posetriplet/views.py")
 
 
