@@ -2,9 +2,10 @@
 
 ``posetriplet estimate --model CKPT --input FILE --out FILE`` lifts 2D keypoints (a
 keypoint ``.npz`` as in docs/formats.md, or a motion store) to 3D. A ``.npz`` output holds
-``poses_3d_camera/<name>`` (T, 17, 3) metres, camera frame, absolute (pose + trajectory)
-and ``poses_3d/<name>`` the world-frame motion (Z up, feet on the ground, bone lengths of
-the humanoid); any other output path is written as a motion store with both.
+``poses_3d/<name>`` (T, 17, 3) metres, camera frame, absolute (pose + trajectory), marked
+``poses_3d_frame = "camera"``, and ``poses_3d_world/<name>`` the world-frame motion (Z up,
+feet on the ground, bone lengths of the humanoid); any other output path is written as a
+motion store with both.
 
 ``posetriplet train-supervised --mocap FILE --out CKPT`` trains the same estimator on real
 3D motion (a store, a keypoint npz with ``poses_3d``, or the demo mocap npz) projected with

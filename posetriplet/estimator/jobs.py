@@ -212,8 +212,9 @@ def estimate_files(model_path: str | Path, input_path: str | Path, out: str | Pa
                    *, test_flip: bool | None = None, round: int | None = None, stage: str = "estimate",
                    progress: bool = True) -> MotionSet:
     """:func:`estimate_motion` from a checkpoint and a 2D store / keypoint npz to a store
-    (``.zarr`` or a directory) or a keypoint npz (``poses_3d/<name>`` world frame,
-    ``poses_3d_camera/<name>`` camera frame, absolute; see ``docs/formats.md``).
+    (``.zarr`` or a directory) or a keypoint npz (``poses_3d/<name>`` camera frame,
+    absolute, with ``poses_3d_frame = "camera"``; ``poses_3d_world/<name>`` the world-frame
+    motion; see ``docs/formats.md``).
 
     ``config`` (a profile) sets the test-time flip, chunking and world recovery; without
     one the checkpoint's own settings are used. The architecture always comes from the
@@ -238,7 +239,7 @@ def estimate_files(model_path: str | Path, input_path: str | Path, out: str | Pa
     if out.suffix == ".npz":
         from ..formats.keypoints import export_keypoints
 
-        export_keypoints(result, out)
+        export_keypoints(result, out, poses_3d_frame="camera")
     else:
         write_store(out, result, provenance)
     return result

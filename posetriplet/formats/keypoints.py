@@ -5,9 +5,11 @@ description is in ``docs/formats.md``):
 
 - ``keypoints/<name>``: float ``(T, 17, 2)`` pixels, joints in ``layout`` order;
 - ``confidence/<name>``: optional ``(T, 17)``, 0 = missing;
-- ``poses_3d/<name>``: float ``(T, 17, 3)`` metres, world frame (Z up);
-- ``poses_3d_camera/<name>``: float ``(T, 17, 3)`` metres, camera frame (x right, y down,
-  z forward);
+- ``poses_3d/<name>``: float ``(T, 17, 3)`` metres, in the frame ``poses_3d_frame`` names:
+  ``world`` (the default; Z up) or ``camera`` (x right, y down, z forward; absolute,
+  root trajectory included) — ``posetriplet estimate`` writes camera frame;
+- ``poses_3d_world/<name>``, ``poses_3d_camera/<name>``: the same, frame fixed by the name,
+  for files that hold both frames;
 - ``image_size`` ``(2,)`` width, height (required with 2D keypoints), ``focal_length``
   ``(2,)`` and ``principal_point`` ``(2,)`` pixels (default:
   :func:`posetriplet.camera.default_intrinsics`), ``camera_rotation`` ``(3, 3)`` and
@@ -47,12 +49,14 @@ DEFAULT_MAX_GAP = 10
 LAYOUT_JOINTS: dict[str, int] = {"h36m17": 17, "coco17": 17, "h36m32": 32}
 
 #: Per-sequence key prefixes (``<prefix>/<name>``) -> what they hold.
-SEQUENCE_KEYS = ("keypoints", "confidence", "poses_3d", "poses_3d_camera", "fps", "image_size",
+SEQUENCE_KEYS = ("keypoints", "confidence", "poses_3d", "poses_3d_world", "poses_3d_camera", "fps", "image_size",
                  "focal_length", "principal_point", "camera_rotation", "camera_translation")
 #: File-wide keys (also usable per sequence, except ``layout``).
 FILE_KEYS = ("image_size", "focal_length", "principal_point", "camera_rotation",
-             "camera_translation", "fps", "layout")
-_MOTION_PREFIXES = ("keypoints", "poses_3d", "poses_3d_camera")
+             "camera_translation", "fps", "layout", "poses_3d_frame")
+_MOTION_PREFIXES = ("keypoints", "poses_3d", "poses_3d_world", "poses_3d_camera")
+#: Frames ``poses_3d/<name>`` may be in (``poses_3d_frame``) -> the store field they fill.
+POSES_3D_FRAMES = {"world": "joints_3d", "camera": "joints_3d_camera"}
 _SHAPES = {"image_size": (2,), "focal_length": (2,), "principal_point": (2,),
            "camera_rotation": (3, 3), "camera_translation": (3,), "fps": ()}
 
@@ -218,6 +222,9 @@ def import_keypoints(path: str | Path, *, fps: float | None = None,
     if orphan_conf:
         raise InputError(path, f"confidence/{orphan_conf[0]} has no keypoints/{orphan_conf[0]}")
     layout = check_layout(file_wide.pop("layout", None), path)
+    frame = str(file_wide.pop("poses_3d_frame", "world"))
+    if frame not in POSES_3D_FRAMES:
+        raise InputError(path, f"poses_3d_frame must be 'world' or 'camera', got {frame!r}")
 
     def value(key, name, default=None):
         if name in per_seq[key]:
@@ -242,13 +249,14 @@ def import_keypoints(path: str | Path, *, fps: float | None = None,
                 conf, layout, max_gap)
             frames["joints_2d"], frames["confidence"] = joints_2d, conf
             repaired += count
-        if name in per_seq["poses_3d"]:
-            frames["joints_3d"] = check_poses_3d(
-                path, f"poses_3d/{name}", read_array(data, per_seq["poses_3d"][name], path), layout)
-        if name in per_seq["poses_3d_camera"]:
-            frames["joints_3d_camera"] = check_poses_3d(
-                path, f"poses_3d_camera/{name}", read_array(data, per_seq["poses_3d_camera"][name], path),
-                layout)
+        for prefix, field in (("poses_3d", POSES_3D_FRAMES[frame]), ("poses_3d_world", "joints_3d"),
+                              ("poses_3d_camera", "joints_3d_camera")):
+            if name in per_seq[prefix]:
+                if field in frames:
+                    raise InputError(path, f"sequence {name!r} has {field} twice (poses_3d is in the "
+                                           f"{frame} frame, and {prefix}/{name} is too)")
+                frames[field] = check_poses_3d(
+                    path, f"{prefix}/{name}", read_array(data, per_seq[prefix][name], path), layout)
         lengths = {k: len(v) for k, v in frames.items()}
         if len(set(lengths.values())) > 1:
             raise InputError(path, f"sequence {name!r}: fields have different lengths {lengths}")
@@ -299,19 +307,26 @@ def _camera(path, name, value, needs_image: bool):
 
 # --- export ----------------------------------------------------------------------------
 
-def export_keypoints(motion: MotionSet, path: str | Path) -> None:
+def export_keypoints(motion: MotionSet, path: str | Path, poses_3d_frame: str = "world") -> None:
     """Write ``motion`` as a keypoint npz, atomically.
 
     Frame fields ``joints_2d``, ``confidence``, ``joints_3d`` and ``joints_3d_camera`` are
     written per sequence; fps and cameras file-wide when every sequence shares them, else
-    per sequence. Simulator state and extra fields are not part of the format.
+    per sequence. ``poses_3d_frame`` picks which 3D field is ``poses_3d/<name>`` (the
+    other is ``poses_3d_camera/`` or ``poses_3d_world/``). Simulator state and extra
+    fields are not part of the format.
     """
     path = Path(path)
-    fields = {"joints_2d": "keypoints", "confidence": "confidence",
-              "joints_3d": "poses_3d", "joints_3d_camera": "poses_3d_camera"}
+    if poses_3d_frame not in POSES_3D_FRAMES:
+        raise ValueError(f"poses_3d_frame must be 'world' or 'camera', got {poses_3d_frame!r}")
+    fields = {"joints_2d": "keypoints", "confidence": "confidence"}
+    if poses_3d_frame == "world":
+        fields.update(joints_3d="poses_3d", joints_3d_camera="poses_3d_camera")
+    else:
+        fields.update(joints_3d_camera="poses_3d", joints_3d="poses_3d_world")
     if not any(f in motion.frames for f in ("joints_2d", "joints_3d", "joints_3d_camera")):
         raise InputError(path, "nothing to export: the motion has no joints_2d, joints_3d or joints_3d_camera")
-    arrays: dict[str, np.ndarray] = {"layout": np.array("h36m17")}
+    arrays: dict[str, np.ndarray] = {"layout": np.array("h36m17"), "poses_3d_frame": np.array(poses_3d_frame)}
     for field, prefix in fields.items():
         if field in motion.frames:
             for name, arr in zip(motion.names, motion.split(field)):

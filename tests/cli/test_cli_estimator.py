@@ -34,9 +34,10 @@ def test_estimate_npz_in_npz_out(run, tmp_path, oracle, keypoint_npz):
     code, stdout, err = run("estimate", "--model", oracle, "--input", keypoint_npz, "--out", out)
     assert code == 0, err
     data = np.load(out)
-    assert data["poses_3d_camera/a"].shape == (15, 17, 3) and data["poses_3d_camera/b"].shape == (9, 17, 3)
-    assert data["poses_3d/a"].shape == (15, 17, 3)
-    assert (data["poses_3d_camera/a"][..., 2] > 0).all()  # absolute: in front of the camera
+    assert str(data["poses_3d_frame"]) == "camera"
+    assert data["poses_3d/a"].shape == (15, 17, 3) and data["poses_3d/b"].shape == (9, 17, 3)
+    assert data["poses_3d_world/a"].shape == (15, 17, 3)
+    assert (data["poses_3d/a"][..., 2] > 0).all()  # camera frame, absolute: in front of the camera
     code, _, err = run("estimate", "--model", oracle, "--input", keypoint_npz, "--out", tmp_path / "e.zarr",
                        "--no-flip", "--profile", "smoke")
     assert code == 0, err

@@ -224,3 +224,23 @@ def test_single_npy_and_pickled_objects_are_refused(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         import_keypoints(tmp_path / "nope.npz")
+
+
+def test_poses_3d_frame_selects_the_field_and_round_trips(tmp_path):
+    rng = np.random.default_rng(5)
+    cam, world = rng.normal(size=(6, 17, 3)) + [0, 0, 5], rng.normal(size=(6, 17, 3))
+    path = tmp_path / "cam.npz"
+    np.savez(path, **{"poses_3d/a": cam, "poses_3d_world/a": world, "poses_3d_frame": np.array("camera")})
+    motion = import_keypoints(path)
+    np.testing.assert_allclose(motion.frames["joints_3d_camera"], cam, rtol=1e-6)
+    np.testing.assert_allclose(motion.frames["joints_3d"], world, rtol=1e-6)
+    export_keypoints(motion, tmp_path / "back.npz", poses_3d_frame="camera")
+    back = import_keypoints(tmp_path / "back.npz")
+    np.testing.assert_array_equal(back.frames["joints_3d_camera"], motion.frames["joints_3d_camera"])
+    np.savez(tmp_path / "twice.npz", **{"poses_3d/a": cam, "poses_3d_camera/a": cam,
+                                        "poses_3d_frame": np.array("camera")})
+    with pytest.raises(InputError, match="joints_3d_camera twice"):
+        import_keypoints(tmp_path / "twice.npz")
+    np.savez(tmp_path / "bad.npz", **{"poses_3d/a": cam, "poses_3d_frame": np.array("image")})
+    with pytest.raises(InputError, match="poses_3d_frame must be 'world' or 'camera'"):
+        import_keypoints(tmp_path / "bad.npz")
