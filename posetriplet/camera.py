@@ -117,24 +117,26 @@ def image_coordinates(normalized: np.ndarray, width: float, height: float) -> np
     return (normalized + np.array([1.0, height / width])) * width / 2.0
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Extrinsics ``(R, t)`` of a camera at ``eye`` looking at ``target`` (world Z up).
+def look_at(eye: np.ndarray, target: np.ndarray, roll=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Extrinsics ``(R, t)`` of cameras at ``eye`` looking at ``target`` (world Z up).
 
-    ``roll`` (radians) turns the image about the optical axis.
+    ``eye`` and ``target`` are ``(..., 3)``; ``roll`` (radians, scalar or ``(...)``)
+    turns the image about the optical axis. Returns ``R`` ``(..., 3, 3)`` and ``t``
+    ``(..., 3)``. A camera looking straight up or down takes world x as its right.
     """
-    forward = np.asarray(target, float) - np.asarray(eye, float)
-    forward /= np.linalg.norm(forward)
-    up = np.array([0.0, 0.0, 1.0])
-    right = np.cross(forward, up)
-    if np.linalg.norm(right) < 1e-6:  # looking straight up or down
-        right = np.array([1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
+    eye = np.asarray(eye, dtype=np.float64)
+    forward = np.asarray(target, dtype=np.float64) - eye
+    forward = forward / np.linalg.norm(forward, axis=-1, keepdims=True)
+    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
+    norm = np.linalg.norm(right, axis=-1, keepdims=True)
+    right = np.where(norm < 1e-6, np.array([1.0, 0.0, 0.0]), right / np.maximum(norm, 1e-12))
     down = np.cross(forward, right)
-    rotation = np.stack([right, down, forward])
-    if roll:
-        c, s = np.cos(roll), np.sin(roll)
-        rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ rotation
-    translation = -rotation @ np.asarray(eye, float)
+    rotation = np.stack([right, down, forward], axis=-2)  # rows
+    roll = np.broadcast_to(np.asarray(roll, dtype=np.float64), eye.shape[:-1])
+    c, s, z, o = np.cos(roll), np.sin(roll), np.zeros_like(roll), np.ones_like(roll)
+    turn = np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    rotation = turn @ rotation
+    translation = -np.einsum("...ij,...j->...i", rotation, eye)
     return rotation, translation
 
 

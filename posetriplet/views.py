@@ -22,6 +22,16 @@ def view_with_camera(joints_world: np.ndarray, camera: Camera) -> dict[str, np.n
     }
 
 
+def camera_fields(cameras: list[Camera]) -> dict[str, np.ndarray]:
+    """Per-sequence ``camera_*`` store arrays of a list of cameras."""
+    return {
+        "camera_intrinsics": np.stack([c.intrinsics for c in cameras]).astype(np.float64),
+        "camera_image_size": np.stack([c.image_size for c in cameras]).astype(np.float64),
+        "camera_rotation": np.stack([c.rotation for c in cameras]).astype(np.float64),
+        "camera_translation": np.stack([c.translation for c in cameras]).astype(np.float64),
+    }
+
+
 def view_motion(motion: MotionSet, sampler: CameraSampler, views_per_sequence: int = 1,
                 keep_3d: bool = True) -> MotionSet:
     """Every sequence of ``motion`` (``joints_3d`` world) seen from ``views_per_sequence``
@@ -46,12 +56,6 @@ def view_motion(motion: MotionSet, sampler: CameraSampler, views_per_sequence: i
             sequences.append(frames)
             cameras.append(camera)
             fps.append(rates[i])
-    per_sequence = {
-        "fps": np.array(fps, dtype=np.float64),
-        "camera_intrinsics": np.stack([c.intrinsics for c in cameras]),
-        "camera_image_size": np.stack([c.image_size for c in cameras]),
-        "camera_rotation": np.stack([c.rotation for c in cameras]),
-        "camera_translation": np.stack([c.translation for c in cameras]),
-    }
+    per_sequence = {"fps": np.array(fps, dtype=np.float64), **camera_fields(cameras)}
     return MotionSet.from_sequences(names, sequences, per_sequence=per_sequence, sources=sources,
                                     fps=motion.fps, attrs=dict(motion.attrs))

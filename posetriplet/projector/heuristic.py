@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import skeleton
-from ..camera import Camera, CameraSamplerConfig
+from ..camera import CameraSamplerConfig, look_at
 from ..store import MotionSet
 
 _BONE_CHILD = [c for _, c in skeleton.BONES]
@@ -61,22 +61,6 @@ def augment_bone_lengths(joints: np.ndarray, rng: np.random.Generator, global_ra
     return out
 
 
-def _look_at_batch(eye: np.ndarray, target: np.ndarray, roll: np.ndarray):
-    """Vectorised :func:`posetriplet.camera.look_at` for ``(B, 3)`` eyes/targets, ``(B,)`` rolls."""
-    forward = target - eye
-    forward /= np.linalg.norm(forward, axis=-1, keepdims=True)
-    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
-    right /= np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-9)
-    down = np.cross(forward, right)
-    rotation = np.stack([right, down, forward], axis=1)  # rows
-    c, s = np.cos(roll), np.sin(roll)
-    z, o = np.zeros_like(roll), np.ones_like(roll)
-    roll_m = np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], 1)
-    rotation = roll_m @ rotation
-    translation = -np.einsum("bij,bj->bi", rotation, eye)
-    return rotation, translation
-
-
 def sample_cameras(config: CameraSamplerConfig, rng: np.random.Generator, joints_world: np.ndarray,
                    centres: np.ndarray | None = None, max_tries: int = 20, strict: bool = True):
     """One random camera per window of ``joints_world`` ``(B, T, 17, 3)``, vectorised.
@@ -104,7 +88,7 @@ def sample_cameras(config: CameraSamplerConfig, rng: np.random.Generator, joints
                         rng.uniform(*cfg.height, size=n)], -1)
         target = np.stack([c[:, 0], c[:, 1], rng.uniform(*cfg.target_height, size=n)], -1)
         target[:, 2] += np.tan(np.deg2rad(rng.uniform(*cfg.pitch_jitter_deg, size=n))) * distance
-        r, t = _look_at_batch(eye, target, np.deg2rad(rng.uniform(*cfg.roll_deg, size=n)))
+        r, t = look_at(eye, target, np.deg2rad(rng.uniform(*cfg.roll_deg, size=n)))
         focal = rng.uniform(*cfg.focal, size=n)
         pts = joints_world[todo].reshape(n, -1, 3)
         depth = pts @ r[:, 2, :, None] + t[:, None, 2:]  # (n, T*J, 1): only z is needed here
@@ -178,13 +162,3 @@ class ProjectedWindowSampler:
         cam = cam.reshape(windows.shape)
         slopes = cam[..., :2] / cam[..., 2:]
         return slopes, cam[:, self.receptive_field // 2]
-
-
-def camera_fields(cameras: list[Camera]) -> dict[str, np.ndarray]:
-    """Per-sequence ``camera_*`` arrays of a list of cameras."""
-    return {
-        "camera_intrinsics": np.stack([c.intrinsics for c in cameras]).astype(np.float64),
-        "camera_image_size": np.stack([c.image_size for c in cameras]).astype(np.float64),
-        "camera_rotation": np.stack([c.rotation for c in cameras]).astype(np.float64),
-        "camera_translation": np.stack([c.translation for c in cameras]).astype(np.float64),
-    }

@@ -30,8 +30,8 @@ from ..camera import Camera, CameraSampler, CameraSamplerConfig
 from ..errors import InputError
 from ..estimator.data import FrameWindows, ray_slopes
 from ..store import MotionSet
-from ..views import view_with_camera
-from .heuristic import augment_bone_lengths, camera_fields
+from ..views import camera_fields, view_with_camera
+from .heuristic import augment_bone_lengths
 from .config import ProjectConfig
 from .learned import generate_cameras, train_camera_gan
 
