@@ -38,7 +38,6 @@ stages:
     outs:
     - artifacts/round_0/imitated.zarr
     - artifacts/round_0/policy.pt
-    metrics:
     - artifacts/round_0/imitate.json:
         cache: false
   project_r0:
@@ -60,7 +59,6 @@ stages:
     - profile
     outs:
     - artifacts/round_0/pairs.zarr
-    metrics:
     - artifacts/round_0/project.json:
         cache: false
   train_r0:
@@ -82,7 +80,6 @@ stages:
     - profile
     outs:
     - artifacts/round_0/estimator.pt
-    metrics:
     - artifacts/round_0/train.json:
         cache: false
   evaluate_r0:
@@ -150,7 +147,6 @@ stages:
     outs:
     - artifacts/round_1/imitated.zarr
     - artifacts/round_1/policy.pt
-    metrics:
     - artifacts/round_1/imitate.json:
         cache: false
   project_r1:
@@ -172,7 +168,6 @@ stages:
     - profile
     outs:
     - artifacts/round_1/pairs.zarr
-    metrics:
     - artifacts/round_1/project.json:
         cache: false
   train_r1:
@@ -195,7 +190,6 @@ stages:
     - profile
     outs:
     - artifacts/round_1/estimator.pt
-    metrics:
     - artifacts/round_1/train.json:
         cache: false
   evaluate_r1:

@@ -31,6 +31,7 @@ class Stage:
     deps: tuple[str, ...] = ()
     outs: tuple[str, ...] = ()
     metrics: tuple[str, ...] = ()
+    logs: tuple[str, ...] = ()
     plots: tuple[str, ...] = ()
     code: tuple[str, ...] = ()
     round: int | None = None
@@ -48,7 +49,7 @@ class Stage:
             "cmd": self.cmd,
             "deps": [self.script, "stages/common.py", "configs", *CORE_CODE, *self.code, *self.deps],
             "params": ["profile"],
-            "outs": list(self.outs),
+            "outs": list(self.outs) + [{log: {"cache": False}} for log in self.logs],
         }
         if self.metrics:
             entry["metrics"] = [{m: {"cache": False}} for m in self.metrics]
@@ -97,14 +98,14 @@ def round_stages(k: int) -> list[Stage]:
         imitate_deps = (str(paths.estimated(k)), str(paths.policy(k - 1)))
     out.append(Stage(
         name=f"imitate_r{k}", script="stages/imitate.py", round=k, args=imitate_args, deps=imitate_deps,
-        outs=(str(paths.imitated(k)), str(paths.policy(k))), metrics=(str(paths.imitate_metrics(k)),),
+        outs=(str(paths.imitated(k)), str(paths.policy(k))), logs=(str(paths.imitate_metrics(k)),),
         code=IMITATOR_CODE))
     out.append(Stage(
         name=f"project_r{k}", script="stages/project.py", round=k,
         args={"motion": str(paths.imitated(k)), "real-2d": str(paths.TRAIN_2D), "out": str(paths.pairs(k)),
               "info": str(paths.project_info(k))},
         deps=(str(paths.imitated(k)), str(paths.TRAIN_2D)),
-        outs=(str(paths.pairs(k)),), metrics=(str(paths.project_info(k)),), code=PROJECTOR_CODE))
+        outs=(str(paths.pairs(k)),), logs=(str(paths.project_info(k)),), code=PROJECTOR_CODE))
     train_args = {"pairs": str(paths.pairs(k)), "out": str(paths.estimator(k)),
                   "metrics": str(paths.train_metrics(k)), "test": str(paths.TEST)}
     train_deps = (str(paths.pairs(k)), str(paths.TEST))
@@ -113,7 +114,7 @@ def round_stages(k: int) -> list[Stage]:
         train_deps += (str(paths.estimator(k - 1)),)
     out.append(Stage(
         name=f"train_r{k}", script="stages/train.py", round=k, args=train_args, deps=train_deps,
-        outs=(str(paths.estimator(k)),), metrics=(str(paths.train_metrics(k)),), code=ESTIMATOR_CODE))
+        outs=(str(paths.estimator(k)),), logs=(str(paths.train_metrics(k)),), code=ESTIMATOR_CODE))
     out.append(Stage(
         name=f"evaluate_r{k}", script="stages/evaluate.py", round=k,
         args={"model": str(paths.estimator(k)), "test": str(paths.TEST), "out": str(paths.test_estimate(k)),

@@ -20,8 +20,8 @@ def test_every_dependency_exists_or_is_produced_upstream():
         entry = stage.to_dvc()
         for dep in entry["deps"]:
             assert (ROOT / dep).exists() or dep in produced, f"{stage.name}: {dep} neither exists nor is produced"
-        produced.update(entry["outs"])
-        produced.update(m for d in entry.get("metrics", []) for m in d)
+        for out in entry["outs"] + entry.get("metrics", []) + entry.get("plots", []):
+            produced.update([out] if isinstance(out, str) else out)
 
 
 def test_stage_scripts_exist_and_params_are_defined():

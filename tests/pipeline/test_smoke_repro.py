@@ -46,7 +46,7 @@ def test_repro_runs_every_stage_then_is_a_no_op(repo):
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     for stage in graph.stages():
         assert f"Running stage '{stage.name}'" in first.stdout
-        for out in stage.outs + stage.metrics + stage.plots:
+        for out in stage.outs + stage.logs + stage.metrics + stage.plots:
             assert (repo / out).exists(), f"{stage.name} did not write {out}"
     table = json.loads((repo / paths.ROUNDS_TABLE).read_text())
     assert [row["round"] for row in table["rounds"]] == list(range(graph.configured_rounds()))
