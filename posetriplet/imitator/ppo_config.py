@@ -102,7 +102,8 @@ class BudgetConfig:
 
 @dataclass(frozen=True)
 class PretrainConfig:
-    """Behaviour cloning of a controller before PPO (only for a policy trained from scratch).
+    """Behaviour cloning of a controller before PPO (for a policy trained from scratch, and
+    for a warm-started one when ``on_warm_start``).
 
     A few minutes of PPO on two cores cannot discover balance from a random policy; cloning the
     no-learning controller (PD tracking + root wrench) first starts PPO where that controller is,
@@ -111,6 +112,9 @@ class PretrainConfig:
 
     frames: int = 0
     """Controller frames collected for cloning (0: no cloning)."""
+    on_warm_start: bool = False
+    """Clone before fine-tuning a warm-started policy too: round 1's policy starts from round
+    0's path follower, which has never tracked a full-body reference."""
     action_noise: float = 0.1
     """Std of the noise added to the executed controller action, so the data covers the states
     the policy will drift into (the clean action stays the label)."""

@@ -153,3 +153,16 @@ def test_kl_guard_stops_epochs_early():
     result = train_ppo(make_env, config, seed=0, progress=False)
     full = config.optim.epochs * (16 * 32 // config.optim.minibatch_size)
     assert all(h["gradient_steps"] < full for h in result.history)
+
+
+def test_cloning_on_warm_start_only_when_asked(trained, tmp_path):
+    from posetriplet.imitator.ppo import PretrainConfig
+
+    _, path = trained
+    pretrain = PretrainConfig(frames=1024, epochs=2, minibatch_size=256)
+    kept = train_ppo(make_env, dataclasses.replace(frozen(CONFIG, 512), pretrain=pretrain), seed=0, init=path,
+                     progress=False, controller=lambda env: steer_to_target)
+    assert kept.pretrain is None  # a warm-started policy is not overwritten by default
+    asked = dataclasses.replace(frozen(CONFIG, 512), pretrain=dataclasses.replace(pretrain, on_warm_start=True))
+    cloned = train_ppo(make_env, asked, seed=0, init=path, progress=False, controller=lambda env: steer_to_target)
+    assert cloned.pretrain is not None and cloned.pretrain["frames"] >= 1024
