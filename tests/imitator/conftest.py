@@ -1,24 +1,4 @@
-import os
-
-import numpy as np
 import pytest
-
-os.environ.setdefault("MUJOCO_GL", "disable")
-
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "deepmimic_h36m17.npz")
-
-
-@pytest.fixture(scope="session")
-def demo():
-    data = np.load(DATA)
-    return {str(n): (data[n].astype(np.float64), float(f)) for n, f in zip(data["clip_names"], data["fps"])}
-
-
-@pytest.fixture(scope="session")
-def humanoid():
-    from posetriplet.humanoid import Humanoid
-
-    return Humanoid()
 
 
 @pytest.fixture(scope="session")

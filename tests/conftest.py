@@ -1,3 +1,5 @@
+"""Fixtures shared across the suite: the demo mocap as arrays and the default humanoid."""
+
 import os
 
 import numpy as np
@@ -5,11 +7,12 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "deepmimic_h36m17.npz")
+DATA = os.path.join(os.path.dirname(__file__), "..", "data", "deepmimic_h36m17.npz")
 
 
 @pytest.fixture(scope="session")
 def demo():
+    """``{clip: (joints (T, 17, 3) float64, fps)}`` of the demo mocap, at each clip's own rate."""
     data = np.load(DATA)
     return {str(n): (data[n].astype(np.float64), float(f)) for n, f in zip(data["clip_names"], data["fps"])}
 
