@@ -122,18 +122,7 @@ def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str 
         ``(joints_2d (T, 17, 2) float32, confidence (T, 17) float32, repaired)``:
         repaired joints have confidence 0; ``repaired`` counts them.
     """
-    kp = np.asarray(keypoints)
-    joints = LAYOUT_JOINTS[layout]
-    if kp.dtype.kind not in "fiu":
-        raise InputError(source, f"{label} has dtype {kp.dtype}, expected numbers")
-    if kp.ndim != 3 or kp.shape[-1] != 2:
-        raise InputError(source, f"{label} has shape {kp.shape}, expected (T, {joints}, 2)")
-    if kp.shape[1] != joints:
-        raise InputError(source, f"{label} has {kp.shape[1]} joints, expected {joints} "
-                                 f"(layout {layout})")
-    if kp.shape[0] == 0:
-        raise InputError(source, f"{label} is a zero-length sequence")
-    kp = kp.astype(np.float64)
+    kp = check_joint_array(source, label, keypoints, layout, 2).astype(np.float64)
     if np.isinf(kp).any():
         raise InputError(source, f"{label} holds inf values (use NaN or confidence 0 for missing joints)")
     if confidence is None:
@@ -160,18 +149,25 @@ def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str 
     return filled.astype(np.float32), conf.astype(np.float32), int((~valid).sum())
 
 
-def check_poses_3d(source, label: str, poses, layout: str = "h36m17") -> np.ndarray:
-    """Validate one ``(T, J, 3)`` sequence of 3D joints in metres; returns H36M-17 float32."""
-    arr = np.asarray(poses)
+def check_joint_array(source, label: str, values, layout: str, dims: int) -> np.ndarray:
+    """Check that ``values`` is a non-empty numeric ``(T, J, dims)`` array of ``layout``'s
+    joint count; returns it as an array."""
+    arr = np.asarray(values)
     joints = LAYOUT_JOINTS[layout]
     if arr.dtype.kind not in "fiu":
         raise InputError(source, f"{label} has dtype {arr.dtype}, expected numbers")
-    if arr.ndim != 3 or arr.shape[-1] != 3:
-        raise InputError(source, f"{label} has shape {arr.shape}, expected (T, {joints}, 3)")
+    if arr.ndim != 3 or arr.shape[-1] != dims:
+        raise InputError(source, f"{label} has shape {arr.shape}, expected (T, {joints}, {dims})")
     if arr.shape[1] != joints:
         raise InputError(source, f"{label} has {arr.shape[1]} joints, expected {joints} (layout {layout})")
     if arr.shape[0] == 0:
         raise InputError(source, f"{label} is a zero-length sequence")
+    return arr
+
+
+def check_poses_3d(source, label: str, poses, layout: str = "h36m17") -> np.ndarray:
+    """Validate one ``(T, J, 3)`` sequence of 3D joints in metres; returns H36M-17 float32."""
+    arr = check_joint_array(source, label, poses, layout, 3)
     if not np.isfinite(arr).all():
         raise InputError(source, f"{label} holds NaN or inf values (3D poses cannot have missing joints)")
     largest = float(np.abs(arr).max())
