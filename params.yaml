@@ -1,6 +1,10 @@
 # The profile every stage of `dvc repro` runs with (configs/<profile>.yaml):
 # smoke (seconds), default (2-core CPU), paper (the paper's sizes).
 profile: default
-# Dual-loop rounds in dvc.yaml (round 0 bootstraps from random root paths); after changing
-# it, run `python -m pipeline write`.
-rounds: 2
+# The round graph's shape (after changing it, run `python -m pipeline write`):
+# dual-loop rounds (round 0 bootstraps from procedural motion), the first round the
+# hallucinator joins (the paper: 2), and which rounds' pairs each round's estimator trains
+# on (all: every round so far; current: its own).
+rounds: 4
+hallucinate_from: 99
+train_on: all

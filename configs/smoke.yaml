@@ -6,6 +6,7 @@ ppo:
   optim: {epochs: 2, minibatch_size: 64, critic_warmup_batches: 0}
   budget: {total_frames: 256}
   pretrain: {frames: 128, epochs: 2}
+bootstrap: {sequences: 4, seconds: 2.0}
 imitate:
   rollout_envs: 8
   round0_sequences: 4
@@ -13,5 +14,5 @@ imitator:
   env: {num_threads: 1, max_episode_steps: 60}
   trajectory: {seconds: 3.0}
 estimator: {channels: 32, filter_widths: [3, 3]}
-train: {steps: 6, batch_size: 16, eval_every: 3}
+train: {steps: 6, batch_size: 16, eval_every: 3, unlabeled_batch_size: 8}
 project: {cameras_per_sequence: 2, gan_steps: 3, gan_batch_size: 8, gan_channels: 16, window: 16, context: 4}

@@ -41,7 +41,7 @@ class Stage:
         parts = [f"python {self.script}", "--profile ${profile}"]
         if self.round is not None:
             parts.append(f"--round {self.round}")
-        parts += [f"--{k} {v}" for k, v in self.args.items()]
+        parts += [f"--{k} {v}" if v != "" else f"--{k}" for k, v in self.args.items()]
         return " ".join(parts)
 
     def to_dvc(self) -> dict:
@@ -61,33 +61,68 @@ class Stage:
 ESTIMATOR_CODE = ("posetriplet/estimator", "stages/train.py")
 IMITATOR_CODE = ("posetriplet/imitator", "posetriplet/humanoid", "posetriplet/metrics.py")
 PROJECTOR_CODE = ("posetriplet/projector", "posetriplet/views.py")
+HALLUCINATOR_CODE = ("posetriplet/hallucinator",)
+EVALUATION_CODE = ("posetriplet/evaluation.py", "posetriplet/metrics.py")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The round graph's shape (``params.yaml``): how many rounds, from which round the
+    hallucinator joins, and which rounds' pairs a round's estimator trains on."""
+
+    rounds: int = 4
+    hallucinate_from: int = 2
+    train_on: str = "all"
+    """``all``: the pairs of every round so far; ``current``: the round's own."""
+
+    def __post_init__(self):
+        if self.rounds < 1:
+            raise ValueError(f"the pipeline needs at least one round, got {self.rounds}")
+        if self.train_on not in ("all", "current"):
+            raise ValueError(f"train_on must be 'all' or 'current', got {self.train_on!r}")
 
 
 def prepare_stage() -> Stage:
     return Stage(
         name="prepare",
         script="stages/prepare.py",
-        args={"train-out": str(paths.TRAIN_2D), "test-out": str(paths.TEST)},
+        args={"train-out": str(paths.TRAIN_2D), "hidden-out": str(paths.TRAIN_3D_HIDDEN),
+              "test-out": str(paths.TEST)},
         deps=("data/deepmimic_h36m17.npz",),
-        outs=(str(paths.TRAIN_2D), str(paths.TEST)),
-        code=("posetriplet/formats/demo.py", "posetriplet/views.py", "posetriplet/motion.py"),
+        outs=(str(paths.TRAIN_2D), str(paths.TRAIN_3D_HIDDEN), str(paths.TEST)),
+        code=("posetriplet/formats/demo.py", "posetriplet/views.py", "posetriplet/motion.py",
+              "posetriplet/detector.py"),
     )
 
 
-def round_stages(k: int) -> list[Stage]:
+def bootstrap_stage() -> Stage:
+    return Stage(
+        name="bootstrap", script="stages/bootstrap.py", round=0,
+        args={"out": str(paths.bootstrap())}, outs=(str(paths.bootstrap()),),
+        code=("posetriplet/imitator/bootstrap.py", "posetriplet/imitator/trajectories.py",
+              "posetriplet/humanoid"))
+
+
+def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     """One dual-loop round.
 
-    Round 0 has no estimator yet: the imitator learns to follow random root paths, and
-    that motion is the first 3D data. Round ``k >= 1``: the previous estimator lifts the
-    real 2D, the imitator (warm-started) makes it physically plausible, and a new
-    estimator trains on its projections. Each round ends with an evaluation on the test
-    split.
+    Round 0 has no estimator yet: the imitator makes procedural motion (the ``bootstrap``
+    stage, no data) physical, and that is the first 3D data. Round ``k >= 1``: the
+    previous estimator lifts the real 2D, the imitator (warm-started) makes it physically
+    plausible; from round ``layout.hallucinate_from`` the hallucinator mixes that motion into
+    new motion, which the imitator cleans again (``reimitate``, clean sequences only). The
+    projector turns the round's motion into 2D-3D pairs, a new estimator trains on them (and,
+    self-supervised, on the real 2D). ``evaluate`` scores it on the test split; ``diagnose``
+    scores the round's generated data against the unlabeled clips' hidden 3D. Neither feeds
+    anything back.
     """
     out: list[Stage] = []
     imitate_args = {"out": str(paths.imitated(k)), "policy-out": str(paths.policy(k)),
                     "metrics-out": str(paths.imitate_metrics(k))}
-    imitate_deps: tuple[str, ...] = ()
-    if k >= 1:
+    if k == 0:
+        imitate_args = {"reference": str(paths.bootstrap()), **imitate_args}
+        imitate_deps: tuple[str, ...] = (str(paths.bootstrap()),)
+    else:
         out.append(Stage(
             name=f"estimate_r{k}", script="stages/estimate.py", round=k,
             args={"model": str(paths.estimator(k - 1)), "input": str(paths.TRAIN_2D), "out": str(paths.estimated(k))},
@@ -100,20 +135,38 @@ def round_stages(k: int) -> list[Stage]:
         name=f"imitate_r{k}", script="stages/imitate.py", round=k, args=imitate_args, deps=imitate_deps,
         outs=(str(paths.imitated(k)), str(paths.policy(k))), logs=(str(paths.imitate_metrics(k)),),
         code=IMITATOR_CODE))
+    motions = [str(paths.imitated(k))]
+    if k >= 1 and k >= layout.hallucinate_from:
+        init = {"init": str(paths.hallucinator(k - 1))} if k - 1 >= layout.hallucinate_from else {}
+        out.append(Stage(
+            name=f"hallucinate_r{k}", script="stages/hallucinate.py", round=k,
+            args={"motion": str(paths.imitated(k)), "out": str(paths.hallucinated(k)),
+                  "model-out": str(paths.hallucinator(k)), "metrics": str(paths.hallucinate_metrics(k)), **init},
+            deps=(str(paths.imitated(k)),) + tuple(init.values()),
+            outs=(str(paths.hallucinated(k)), str(paths.hallucinator(k))), logs=(str(paths.hallucinate_metrics(k)),),
+            code=HALLUCINATOR_CODE))
+        out.append(Stage(
+            name=f"reimitate_r{k}", script="stages/imitate.py", round=k,
+            args={"reference": str(paths.hallucinated(k)), "init-policy": str(paths.policy(k)),
+                  "out": str(paths.reimitated(k)), "policy-out": str(paths.reimitate_policy(k)),
+                  "metrics-out": str(paths.reimitate_metrics(k)), "keep-clean-only": ""},
+            deps=(str(paths.hallucinated(k)), str(paths.policy(k))),
+            outs=(str(paths.reimitated(k)), str(paths.reimitate_policy(k))), logs=(str(paths.reimitate_metrics(k)),),
+            code=IMITATOR_CODE))
+        motions.append(str(paths.reimitated(k)))
     out.append(Stage(
         name=f"project_r{k}", script="stages/project.py", round=k,
-        args={"motion": str(paths.imitated(k)), "real-2d": str(paths.TRAIN_2D), "out": str(paths.pairs(k)),
+        args={"motion": " ".join(motions), "real-2d": str(paths.TRAIN_2D), "out": str(paths.pairs(k)),
               "info": str(paths.project_info(k))},
-        deps=(str(paths.imitated(k)), str(paths.TRAIN_2D)),
+        deps=(*motions, str(paths.TRAIN_2D)),
         outs=(str(paths.pairs(k)),), logs=(str(paths.project_info(k)),), code=PROJECTOR_CODE))
-    train_args = {"pairs": str(paths.pairs(k)), "out": str(paths.estimator(k)),
-                  "metrics": str(paths.train_metrics(k)), "test": str(paths.TEST)}
-    train_deps = (str(paths.pairs(k)), str(paths.TEST))
-    if k >= 1:
-        train_args["init"] = str(paths.estimator(k - 1))
-        train_deps += (str(paths.estimator(k - 1)),)
+    rounds = range(k + 1) if layout.train_on == "all" else (k,)
+    pair_stores = tuple(str(paths.pairs(j)) for j in rounds)
     out.append(Stage(
-        name=f"train_r{k}", script="stages/train.py", round=k, args=train_args, deps=train_deps,
+        name=f"train_r{k}", script="stages/train.py", round=k,
+        args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), "out": str(paths.estimator(k)),
+              "metrics": str(paths.train_metrics(k))},
+        deps=(*pair_stores, str(paths.TRAIN_2D)),
         outs=(str(paths.estimator(k)),), logs=(str(paths.train_metrics(k)),), code=ESTIMATOR_CODE))
     out.append(Stage(
         name=f"evaluate_r{k}", script="stages/evaluate.py", round=k,
@@ -121,43 +174,77 @@ def round_stages(k: int) -> list[Stage]:
               "metrics": str(paths.evaluation(k))},
         deps=(str(paths.estimator(k)), str(paths.TEST)),
         outs=(str(paths.test_estimate(k)),), metrics=(str(paths.evaluation(k)),),
-        code=ESTIMATOR_CODE + ("posetriplet/evaluation.py", "posetriplet/metrics.py")))
+        code=ESTIMATOR_CODE + EVALUATION_CODE))
+    diagnose_args = {"hidden": str(paths.TRAIN_3D_HIDDEN), "imitated": str(paths.imitated(k)),
+                     "imitate-metrics": str(paths.imitate_metrics(k)), "out": str(paths.diagnosis(k))}
+    diagnose_deps = [str(paths.TRAIN_3D_HIDDEN), str(paths.imitated(k)), str(paths.imitate_metrics(k))]
+    if k >= 1:
+        diagnose_args["estimated"] = str(paths.estimated(k))
+        diagnose_deps.append(str(paths.estimated(k)))
+    if k >= 1 and k >= layout.hallucinate_from:
+        diagnose_args["reimitate-metrics"] = str(paths.reimitate_metrics(k))
+        diagnose_args["hallucinate-metrics"] = str(paths.hallucinate_metrics(k))
+        diagnose_deps += [str(paths.reimitate_metrics(k)), str(paths.hallucinate_metrics(k))]
+    out.append(Stage(
+        name=f"diagnose_r{k}", script="stages/diagnose.py", round=k, args=diagnose_args,
+        deps=tuple(diagnose_deps), metrics=(str(paths.diagnosis(k)),), code=EVALUATION_CODE))
     return out
+
+
+def oracle_stage() -> Stage:
+    return Stage(
+        name="oracle", script="stages/oracle.py",
+        args={"hidden": str(paths.TRAIN_3D_HIDDEN), "test": str(paths.TEST), "model-out": str(paths.ORACLE_MODEL),
+              "estimate-out": str(paths.ORACLE_ESTIMATE), "metrics": str(paths.ORACLE_EVALUATION)},
+        deps=(str(paths.TRAIN_3D_HIDDEN), str(paths.TEST)),
+        outs=(str(paths.ORACLE_MODEL), str(paths.ORACLE_ESTIMATE)), metrics=(str(paths.ORACLE_EVALUATION),),
+        code=ESTIMATOR_CODE + EVALUATION_CODE + ("posetriplet/projector",))
 
 
 def report_stage(rounds: int) -> Stage:
     last = rounds - 1
     evaluations = " ".join(str(paths.evaluation(k)) for k in range(rounds))
-    imitations = " ".join(str(paths.imitate_metrics(k)) for k in range(rounds))
+    diagnoses = " ".join(str(paths.diagnosis(k)) for k in range(rounds))
     return Stage(
         name="report", script="stages/report.py",
-        args={"evaluations": evaluations, "imitations": imitations, "estimate": str(paths.test_estimate(last)),
+        args={"evaluations": evaluations, "diagnoses": diagnoses, "oracle": str(paths.ORACLE_EVALUATION),
+              "estimate": str(paths.test_estimate(last)),
               "test": str(paths.TEST), "table": str(paths.ROUNDS_TABLE), "plot": str(paths.ROUNDS_PLOT),
-              "gif": str(paths.ROUNDS_GIF)},
+              "gif": str(paths.ROUNDS_GIF), "figure": str(paths.ROUNDS_FIGURE)},
         deps=tuple(str(paths.evaluation(k)) for k in range(rounds))
-        + tuple(str(paths.imitate_metrics(k)) for k in range(rounds)) + (str(paths.test_estimate(last)),),
-        outs=(str(paths.ROUNDS_GIF),), metrics=(str(paths.ROUNDS_TABLE),), plots=(str(paths.ROUNDS_PLOT),),
-        code=("posetriplet/render.py",))
+        + tuple(str(paths.diagnosis(k)) for k in range(rounds))
+        + (str(paths.ORACLE_EVALUATION), str(paths.test_estimate(last)), str(paths.TEST)),
+        outs=(str(paths.ROUNDS_GIF), str(paths.ROUNDS_FIGURE)), metrics=(str(paths.ROUNDS_TABLE),),
+        plots=(str(paths.ROUNDS_PLOT),), code=("posetriplet/render.py",))
 
 
-def stages(rounds: int | None = None) -> list[Stage]:
-    """Every stage of the pipeline, in dependency order, for ``rounds`` dual-loop rounds
-    (default: ``rounds`` in ``params.yaml``)."""
-    rounds = configured_rounds() if rounds is None else rounds
-    if rounds < 1:
-        raise ValueError(f"the pipeline needs at least one round, got {rounds}")
-    out = [prepare_stage()]
-    for k in range(rounds):
-        out += round_stages(k)
-    return out + [report_stage(rounds)]
+def stages(layout: Layout | int | None = None) -> list[Stage]:
+    """Every stage of the pipeline, in dependency order (default layout: ``params.yaml``;
+    an int is a number of rounds with the other settings from ``params.yaml``)."""
+    if layout is None or isinstance(layout, int):
+        base = configured_layout()
+        layout = base if layout is None else Layout(layout, base.hallucinate_from, base.train_on)
+    out = [prepare_stage(), bootstrap_stage()]
+    for k in range(layout.rounds):
+        out += round_stages(k, layout)
+    out.append(oracle_stage())
+    return out + [report_stage(layout.rounds)]
 
 
-def configured_rounds() -> int:
-    """``rounds`` from ``params.yaml`` (read when dvc.yaml is generated)."""
+def configured_layout() -> Layout:
+    """The round graph's shape from ``params.yaml`` (read when dvc.yaml is generated)."""
     import yaml
 
     params = yaml.safe_load(PARAMS_YAML.read_text()) or {}
-    return int(params.get("rounds", 2))
+    defaults = Layout()
+    return Layout(rounds=int(params.get("rounds", defaults.rounds)),
+                  hallucinate_from=int(params.get("hallucinate_from", defaults.hallucinate_from)),
+                  train_on=str(params.get("train_on", defaults.train_on)))
+
+
+def configured_rounds() -> int:
+    """``rounds`` from ``params.yaml``."""
+    return configured_layout().rounds
 
 
 def dvc_yaml() -> dict:

@@ -9,6 +9,8 @@ DATA = ARTIFACTS / "data"
 
 #: Unlabeled 2D of the training clips (the self-supervised input).
 TRAIN_2D = DATA / "train_2d.zarr"
+#: The unlabeled clips' 3D ground truth and cameras: read by evaluation stages only.
+TRAIN_3D_HIDDEN = DATA / "train_3d_hidden.zarr"
 #: Test clips: 2D input and 3D ground truth.
 TEST = DATA / "test.zarr"
 
@@ -21,6 +23,11 @@ def round_dir(k: int) -> P:
 
 
 # --- per-round artifacts -----------------------------------------------------------------
+
+def bootstrap() -> P:
+    """Round 0's procedural reference motion (no data: :mod:`posetriplet.imitator.bootstrap`)."""
+    return round_dir(0) / "reference.zarr"
+
 
 def imitated(k: int) -> P:
     """Simulated motion of round ``k`` (round 0: random root paths followed)."""
@@ -65,7 +72,44 @@ def evaluation(k: int) -> P:
     return round_dir(k) / "eval.json"
 
 
+def hallucinated(k: int) -> P:
+    """Motion the hallucinator generated from round ``k``'s imitated motion."""
+    return round_dir(k) / "hallucinated.zarr"
+
+
+def hallucinator(k: int) -> P:
+    return round_dir(k) / "hallucinator.pt"
+
+
+def hallucinate_metrics(k: int) -> P:
+    return round_dir(k) / "hallucinate.json"
+
+
+def reimitated(k: int) -> P:
+    """Hallucinated motion re-imitated (sequences with zero terminations only)."""
+    return round_dir(k) / "reimitated.zarr"
+
+
+def reimitate_metrics(k: int) -> P:
+    return round_dir(k) / "reimitate.json"
+
+
+def reimitate_policy(k: int) -> P:
+    return round_dir(k) / "reimitate_policy.pt"
+
+
+def diagnosis(k: int) -> P:
+    """Round ``k``'s generated data scored against the hidden 3D (evaluation only)."""
+    return round_dir(k) / "diagnosis.json"
+
+
+ORACLE = ARTIFACTS / "oracle"
+ORACLE_MODEL = ORACLE / "estimator.pt"
+ORACLE_ESTIMATE = ORACLE / "test_estimate.zarr"
+ORACLE_EVALUATION = ORACLE / "eval.json"
+
 REPORT = ARTIFACTS / "report"
 ROUNDS_TABLE = REPORT / "rounds.json"
 ROUNDS_PLOT = REPORT / "rounds.csv"
 ROUNDS_GIF = REPORT / "test_walk.gif"
+ROUNDS_FIGURE = REPORT / "rounds.png"

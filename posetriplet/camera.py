@@ -141,6 +141,42 @@ def look_at(eye: np.ndarray, target: np.ndarray, roll=0.0) -> tuple[np.ndarray, 
 
 
 @dataclass(frozen=True)
+class StudioRigConfig:
+    """A fixed multi-camera studio rig (default: four cameras placed like Human3.6M's).
+
+    Camera ``k`` sits at ``centers[k]`` (world metres, Z up) and looks at ``target``; the
+    subject moves inside the rig. This is what the demo's "real" 2D is seen through: fixed
+    calibrated viewpoints, unlike the projector's random cameras.
+    """
+
+    centers: tuple[tuple[float, float, float], ...] = (
+        (1.84, 4.96, 1.56), (1.76, -5.08, 1.61), (-1.85, 5.22, 1.49), (-1.79, -3.72, 1.57))
+    """Camera centres, metres (Human3.6M's four, rounded)."""
+    target: tuple[float, float, float] = (0.0, 0.0, 0.9)
+    """The point every camera looks at, metres."""
+    focal: tuple[float, ...] = (1145.0, 1149.7, 1149.1, 1145.5)
+    """Focal length of each camera, pixels."""
+    roll_deg: tuple[float, ...] = (0.5, -0.8, 1.2, -0.3)
+    """Roll of each camera about its optical axis, degrees."""
+    image_size: tuple[int, int] = DEFAULT_IMAGE_SIZE
+    """``(width, height)`` of every camera's image."""
+
+
+def studio_rig(config: StudioRigConfig | None = None) -> list[Camera]:
+    """The cameras of a :class:`StudioRigConfig`."""
+    config = config or StudioRigConfig()
+    n = len(config.centers)
+    if not (len(config.focal) == len(config.roll_deg) == n):
+        raise ValueError(f"rig has {n} centres, {len(config.focal)} focal lengths, {len(config.roll_deg)} rolls")
+    eyes = np.asarray(config.centers, dtype=np.float64)
+    rotation, translation = look_at(eyes, np.broadcast_to(np.asarray(config.target, dtype=np.float64), eyes.shape),
+                                    np.deg2rad(np.asarray(config.roll_deg, dtype=np.float64)))
+    w, h = config.image_size
+    return [Camera(np.array([f, f, w / 2.0, h / 2.0]), np.array([w, h], dtype=np.float64), rotation[k], translation[k])
+            for k, f in enumerate(config.focal)]
+
+
+@dataclass(frozen=True)
 class CameraSamplerConfig:
     """Ranges of the seeded random camera sampler (defaults: Human3.6M-like cameras).
 

@@ -18,11 +18,12 @@ from pathlib import Path
 
 import yaml
 
-from .camera import CameraSamplerConfig
+from .camera import CameraSamplerConfig, StudioRigConfig
+from .detector import DetectorNoiseConfig
 from .errors import InputError
 from .estimator.config import EstimatorConfig, TrainConfig
 from .imitator.ppo_config import ImitateConfig, PPOConfig
-from .imitator.task_config import ImitatorConfig
+from .imitator.task_config import BootstrapConfig, ImitatorConfig
 from .projector.config import ProjectConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -30,18 +31,33 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 @dataclass(frozen=True)
 class PrepareConfig:
-    """The ``prepare`` stage: demo mocap -> unlabeled 2D training store + 3D test store."""
+    """The ``prepare`` stage: demo mocap -> unlabeled 2D training store + 3D test store.
+
+    The demo's "real" 2D is what a user's detector would give: the mocap seen by a fixed
+    studio rig (``rig``), through a detector-like noise model (``detector``), keypoints,
+    confidences and intrinsics only.
+    """
 
     mocap: str = "data/deepmimic_h36m17.npz"
     """The demo mocap file (see ``data/README.md``)."""
     fps: float = 30.0
     """Frame rate every sequence is resampled to."""
+    split: str = "time"
+    """``time``: the first ``train_fraction`` of every clip is unlabeled training 2D and the
+    rest is the test split (the paper's protocol: the same actions on both sides, no frame in
+    both); ``clips``: the ``test_clips`` are held out whole."""
+    train_fraction: float = 0.7
+    """Share of every clip (from its start) that is training 2D, with ``split: time``."""
     test_clips: tuple[str, ...] = ("walk", "run", "jump", "kick", "punch", "walker_turn_left0")
-    """Clips held out as the test split; every other clip is unlabeled training 2D."""
-    cameras_per_clip: int = 4
-    """Random cameras (seeded) each training clip is seen from."""
+    """Clips held out as the test split, with ``split: clips``."""
+    rig: StudioRigConfig = field(default_factory=StudioRigConfig)
+    """The fixed cameras every clip is seen from (training and test)."""
+    detector: DetectorNoiseConfig = field(default_factory=DetectorNoiseConfig)
+    """Noise of the 2D keypoints (training and test input)."""
+    placement_offset: float = 0.5
+    """Each clip is turned by a random yaw and placed within this many metres of the rig centre."""
     seed: int = 0
-    """Seed of the camera sampler."""
+    """Seed of the placement and the detector noise."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +68,7 @@ class Config:
     """Global seed; each stage derives its own streams from it."""
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
+    bootstrap: BootstrapConfig = field(default_factory=BootstrapConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     imitate: ImitateConfig = field(default_factory=ImitateConfig)
     imitator: ImitatorConfig = field(default_factory=ImitatorConfig)

@@ -62,3 +62,53 @@ def accuracy(pred: np.ndarray, gt: np.ndarray) -> dict:
         "auc": 100.0 * float(metrics.auc(p, g)),
         "frames": int(len(pred)),
     }
+
+
+# --- generated data against the hidden 3D (the `diagnose` stage; evaluation only) -----------
+
+def camera_frame_joints(motion: MotionSet) -> np.ndarray:
+    """``joints_3d`` (world) of every frame through its sequence's extrinsics ``(F, 17, 3)``."""
+    from .camera import world_to_camera
+
+    rotation = np.repeat(motion.sequences["camera_rotation"], motion.lengths, axis=0)
+    translation = np.repeat(motion.sequences["camera_translation"], motion.lengths, axis=0)
+    return world_to_camera(motion.frames["joints_3d"].astype(np.float64), rotation[:, None], translation[:, None])
+
+
+def against_hidden(joints_camera: np.ndarray, motion: MotionSet, hidden: MotionSet, source=None) -> dict:
+    """Accuracy of camera-frame joints ``(F, 17, 3)`` of ``motion``'s sequences against the
+    hidden ground truth of the same names (``joints_3d_camera``): root-relative P1 / P2 and
+    the absolute root error (mm). Sequences are matched by name, frame for frame; a sequence
+    whose length differs is skipped and counted."""
+    pred, truth, skipped = [], [], []
+    parts = np.split(joints_camera, motion.offsets[1:-1])
+    names = set(hidden.names)
+    for name, p in zip(motion.names, parts):
+        if name not in names:
+            skipped.append(name)
+            continue
+        g = hidden.sequence(name)["joints_3d_camera"]
+        if len(g) != len(p):
+            skipped.append(name)
+            continue
+        pred.append(p)
+        truth.append(np.asarray(g, dtype=np.float64))
+    if not pred:
+        raise InputError(source, "no sequence matches the hidden 3D by name and length")
+    p, g = np.concatenate(pred), np.concatenate(truth)
+    out = {k: v for k, v in accuracy(p, g).items() if k in ("mpjpe", "pa_mpjpe", "pck150", "frames")}
+    out["root_error"] = 1000.0 * float(np.linalg.norm(p[:, 0] - g[:, 0], axis=-1).mean())
+    out["sequences"], out["skipped"] = len(pred), skipped
+    return out
+
+
+def up_error_degrees(motion: MotionSet, hidden: MotionSet) -> float:
+    """Mean angle (degrees) between the recovered world up and the true one, both seen from
+    the camera (``R @ (0, 0, 1)``), over sequences matched by name."""
+    angles = []
+    for i, name in enumerate(motion.names):
+        if name in set(hidden.names):
+            recovered = motion.sequences["camera_rotation"][i][:, 2]
+            true = hidden.sequence(name)["camera_rotation"][:, 2]
+            angles.append(np.degrees(np.arccos(np.clip(recovered @ true, -1.0, 1.0))))
+    return float(np.mean(angles)) if angles else float("nan")

@@ -404,6 +404,13 @@ def read_attrs(path: str | Path) -> dict:
     return attrs
 
 
+def read_store_fields(path: str | Path) -> list[str]:
+    """Names of the frame arrays a store holds (without reading them)."""
+    read_attrs(path)
+    group = zarr.open_group(str(path), mode="r")
+    return sorted(group["frames"].keys()) if "frames" in group else []
+
+
 def read_store(path: str | Path, fields: list[str] | None = None) -> MotionSet:
     """Read and validate a store. ``fields`` limits the frame arrays read (default: all)."""
     path = Path(path)

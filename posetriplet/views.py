@@ -59,3 +59,63 @@ def view_motion(motion: MotionSet, sampler: CameraSampler, views_per_sequence: i
     per_sequence = {"fps": np.array(fps, dtype=np.float64), **camera_fields(cameras)}
     return MotionSet.from_sequences(names, sequences, per_sequence=per_sequence, sources=sources,
                                     fps=motion.fps, attrs=dict(motion.attrs))
+
+
+def place_in_rig(joints_world: np.ndarray, rng: np.random.Generator, max_offset: float) -> np.ndarray:
+    """``joints_world`` ``(T, J, 3)`` turned by a random yaw about its mean root and moved so
+    that the mean root sits within ``max_offset`` metres of the rig's centre (the origin)."""
+    j = np.asarray(joints_world, dtype=np.float64)
+    centre = j[:, 0, :2].mean(axis=0)
+    yaw = rng.uniform(-np.pi, np.pi)
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    out = j.copy()
+    out[..., :2] = (j[..., :2] - centre) @ rot.T
+    radius, angle = max_offset * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
+    out[..., :2] += radius * np.array([np.cos(angle), np.sin(angle)])
+    return out
+
+
+def view_motion_in_rig(motion: MotionSet, cameras: list[Camera], rng: np.random.Generator, *,
+                       max_offset: float = 0.5, detector=None, min_depth: float = 0.5
+                       ) -> tuple[MotionSet, MotionSet]:
+    """Every sequence of ``motion`` placed in a fixed rig (:func:`place_in_rig`) and seen by
+    each of its ``cameras``, names ``<name>/cam<k>``.
+
+    Returns ``(observed, truth)``: ``observed`` holds what a detector reports — ``joints_2d``
+    (through :func:`posetriplet.detector.detect` with ``detector``, a
+    :class:`~posetriplet.detector.DetectorNoiseConfig`; exact when ``None``), ``confidence``,
+    ``fps``, ``camera_intrinsics``, ``camera_image_size`` — and nothing else; ``truth`` holds,
+    for the same names, the world and camera-frame 3D, the exact 2D and the full cameras
+    (evaluation only).
+    """
+    from .detector import DetectorNoiseConfig, detect
+
+    detector = detector or DetectorNoiseConfig(enabled=False)
+    names, sources, seen, hidden, fps, used = [], [], [], [], [], []
+    rates = motion.sequence_fps()
+    for i, seq in enumerate(motion):
+        world = place_in_rig(seq["joints_3d"], rng, max_offset)
+        for k, camera in enumerate(cameras):
+            frames = view_with_camera(world, camera)
+            depth = frames["joints_3d_camera"][..., 2].min()
+            if depth < min_depth:
+                raise ValueError(f"{seq['name']}: a joint comes {depth:.2f} m close to rig camera {k}; "
+                                 "lower the placement offset")
+            noisy, confidence = detect(frames["joints_2d"], detector, rng)
+            names.append(f"{seq['name']}/cam{k}")
+            sources.append(seq["source"])
+            seen.append({"joints_2d": noisy, "confidence": confidence})
+            hidden.append({"joints_3d": world.astype(np.float32), "joints_3d_camera": frames["joints_3d_camera"],
+                           "joints_2d_exact": frames["joints_2d"]})
+            fps.append(rates[i])
+            used.append(camera)
+    fields = camera_fields(used)
+    rates_out = np.array(fps, dtype=np.float64)
+    observed = MotionSet.from_sequences(
+        names, seen, sources=sources, fps=motion.fps, attrs=dict(motion.attrs),
+        per_sequence={"fps": rates_out, "camera_intrinsics": fields["camera_intrinsics"],
+                      "camera_image_size": fields["camera_image_size"]})
+    truth = MotionSet.from_sequences(names, hidden, sources=sources, fps=motion.fps, attrs=dict(motion.attrs),
+                                     per_sequence={"fps": rates_out, **fields})
+    return observed, truth

@@ -13,7 +13,8 @@ from posetriplet.projector.project import project_files
 
 def main():
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--motion", required=True, help="3D motion store (world joints_3d), e.g. the imitator's")
+    p.add_argument("--motion", required=True, nargs="+",
+                   help="3D motion store(s) (world joints_3d), e.g. the imitator's and the re-imitator's")
     p.add_argument("--real-2d", help="unlabeled real 2D store (needed when learned_fraction > 0)")
     p.add_argument("--out", required=True, help="2D-3D pair store to write")
     p.add_argument("--info", help="JSON with view counts and the GAN's loss log")

@@ -1,9 +1,10 @@
-"""DVC stage `train`: 2D-3D pair store(s) -> estimator checkpoint + metrics.
+"""DVC stage `train`: 2D-3D pair store(s) (+ the real unlabeled 2D) -> estimator checkpoint.
 
 Trains the temporal conv estimator (``estimator`` and ``train`` sections of the profile)
-on the pairs the `project` stage wrote; with ``--test`` the test split's P1/P2 are logged
-during training and reported at the end; ``--init`` warm-starts from the previous
-round's checkpoint.
+on the pairs the `project` stage wrote; with ``--unlabeled`` (2D only) also on the real 2D
+through the self-supervised reprojection and bone-length terms; ``--init`` warm-starts
+from an earlier checkpoint. ``--test`` (outside the pipeline: the pipeline's training
+never sees the test split) logs test P1/P2 during training.
 """
 
 from common import config_from, parser, run
@@ -16,11 +17,13 @@ def main():
     p.add_argument("--pairs", required=True, nargs="+", help="2D-3D pair store(s) from the project stage")
     p.add_argument("--out", required=True, help="checkpoint to write (.pt)")
     p.add_argument("--metrics", required=True, help="metrics JSON to write (loss curve, test errors)")
-    p.add_argument("--test", help="store with 2D input and camera-frame 3D ground truth")
+    p.add_argument("--unlabeled", help="real 2D store (keypoints, confidences, intrinsics) for the "
+                                       "self-supervised terms")
+    p.add_argument("--test", help="store with 2D input and camera-frame 3D ground truth (logging only)")
     p.add_argument("--init", help="checkpoint to warm-start from")
     args = p.parse_args()
     summary = train_files(args.pairs, args.out, config_from(args), test_path=args.test, init=args.init,
-                          metrics_out=args.metrics, round=args.round)
+                          unlabeled_path=args.unlabeled, metrics_out=args.metrics, round=args.round)
     test = summary.get("test")
     tail = f"; test P1 {test['mpjpe']:.1f} mm, P2 {test['pa_mpjpe']:.1f} mm" if test else ""
     print(f"wrote {args.out}: {summary['steps']} steps in {summary['seconds']:.0f} s{tail}")

@@ -1,4 +1,4 @@
-"""Fixtures shared across the suite: the demo mocap as arrays and the default humanoid."""
+"""Fixtures shared across the suite: the demo mocap as arrays and the demo subject's humanoid."""
 
 import os
 
@@ -18,7 +18,9 @@ def demo():
 
 
 @pytest.fixture(scope="session")
-def humanoid():
+def humanoid(demo):
+    """The demo subject: a humanoid fitted to the demo mocap, as imitating known mocap does
+    (the self-supervised pipeline uses the default body instead: it has no 3D to fit)."""
     from posetriplet.humanoid import Humanoid
 
-    return Humanoid()
+    return Humanoid.from_motion([joints for joints, _ in demo.values()])

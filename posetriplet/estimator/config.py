@@ -88,6 +88,15 @@ class TrainConfig:
     with ``mpjpe``, 104/84 mm with ``mse``."""
     trajectory_weight: float = 1.0
     """Weight of the inverse-depth-weighted trajectory loss against the pose loss."""
+    unlabeled_batch_size: int = 0
+    """Windows of the real unlabeled 2D per step for the self-supervised terms (0 = none;
+    the ``train`` stage's ``--unlabeled`` store)."""
+    reprojection_weight: float = 1.0
+    """Weight of the reprojection term on the unlabeled 2D (metres at the subject,
+    confidence-weighted; :func:`posetriplet.estimator.train.reprojection_loss`)."""
+    bone_length_weight: float = 1.0
+    """Weight of the bone-length term on the unlabeled 2D's predictions (metres, against the
+    mean bone lengths of the labeled batch)."""
     cameras_per_sequence: int = 0
     """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
     heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs)."""

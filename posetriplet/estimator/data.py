@@ -129,3 +129,32 @@ def fit_normalization(slopes: np.ndarray, root_depths: np.ndarray) -> tuple[np.n
     mean = both.mean(axis=0)
     std = both.std(axis=0)
     return mean.astype(np.float32), np.maximum(std, 1e-4).astype(np.float32), float(np.median(root_depths))
+
+
+class UnlabeledWindowSampler:
+    """Draws windows of the real unlabeled 2D (no 3D): what the self-supervised terms of
+    training (reprojection, bone lengths; :mod:`.train`) see.
+
+    ``sample(batch_size)`` returns ``(B, RF, 17, 2)`` ray-slope windows and the centre
+    frame's confidences ``(B, 17)`` (1 where the store has none).
+    """
+
+    def __init__(self, slopes, confidence, lengths, receptive_field: int, seed: int = 0):
+        self.slopes = np.asarray(slopes, dtype=np.float32)
+        self.confidence = np.asarray(confidence, dtype=np.float32)
+        self.offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        self.receptive_field = receptive_field
+        self.rng = np.random.default_rng(seed)
+
+    @classmethod
+    def from_motion(cls, motion: MotionSet, receptive_field: int, seed: int = 0, source=None):
+        confidence = motion.frames.get("confidence")
+        if confidence is None:
+            confidence = np.ones(motion.frames["joints_2d"].shape[:2], dtype=np.float32) \
+                if "joints_2d" in motion.frames else None
+        return cls(ray_slopes(motion, source), confidence, motion.lengths, receptive_field, seed)
+
+    def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+        centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
+        idx = window_indices(self.offsets, centres, self.receptive_field)
+        return self.slopes[idx], self.confidence[centres]

@@ -21,9 +21,9 @@ import numpy as np
 from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
-from ..store import MotionSet, atomic_path, make_provenance, read_store, write_store
+from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
 from .checkpoint import load_checkpoint, save_checkpoint
-from .data import WindowSampler, ray_slopes
+from .data import UnlabeledWindowSampler, WindowSampler, ray_slopes
 from .inference import estimate_sequences, evaluate_motion
 from .train import TrainResult, build_model, train
 from .world import camera_to_world_motion, has_extrinsics
@@ -77,10 +77,12 @@ def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None =
 
 
 def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None, init=None, device=None,
-                progress: bool = True, source=None) -> tuple[TrainResult, dict]:
+                progress: bool = True, source=None, unlabeled: MotionSet | None = None
+                ) -> tuple[TrainResult, dict]:
     """Train on a 2D-3D pair set (fixed cameras), or — with ``train.cameras_per_sequence > 0``
     and world ``joints_3d`` in the pairs — on fresh heuristic cameras per window.
-    ``init`` (a checkpoint path) warm-starts from earlier weights and normalisation."""
+    ``init`` (a checkpoint path) warm-starts from earlier weights and normalisation;
+    ``unlabeled`` (real 2D) adds the self-supervised terms (``train.unlabeled_batch_size``)."""
     est, tc = config.estimator, config.train
     if tc.cameras_per_sequence > 0 and "joints_3d" in pairs.frames:
         from ..projector.heuristic import ProjectedWindowSampler
@@ -102,12 +104,24 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
         model.dropout = est.dropout
     else:
         model = build_model(est, sampler([tc.seed, 1]), tc.seed, device)
-    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress)
+    real = None
+    if unlabeled is not None and tc.unlabeled_batch_size > 0:
+        real = UnlabeledWindowSampler.from_motion(unlabeled, est.receptive_field, seed=[tc.seed, 4])
+    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress, unlabeled=real)
     return result, _summary(result, model, test, "test")
 
 
+def read_unlabeled(path: str | Path) -> MotionSet:
+    """The 2D side of a store — keypoints, confidences, intrinsics — and nothing else, so no
+    3D or extrinsics can reach self-supervised training even when the store holds them."""
+    available = set(read_store_fields(path))
+    motion = read_store(path, fields=[f for f in ("joints_2d", "confidence") if f in available])
+    keep = {k: v for k, v in motion.sequences.items() if k in ("fps", "camera_intrinsics", "camera_image_size")}
+    return MotionSet(motion.names, motion.lengths, motion.frames, keep, motion.sources, motion.fps)
+
+
 def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, *, test_path=None,
-                init=None, metrics_out=None, round: int | None = None, stage: str = "train",
+                init=None, unlabeled_path=None, metrics_out=None, round: int | None = None, stage: str = "train",
                 progress: bool = True) -> dict:
     """:func:`train_pairs` from pair store(s) to a checkpoint (and a metrics JSON)."""
     sets = [read_store(p) for p in pairs_paths]
@@ -125,8 +139,12 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
             for i, s in enumerate(sets)]
     pairs = MotionSet.concatenate(sets)
     test = read_store(test_path) if test_path is not None else None
-    result, summary = train_pairs(pairs, config, test, init, progress=progress, source=pairs_paths[0])
+    unlabeled = read_unlabeled(unlabeled_path) if unlabeled_path is not None else None
+    result, summary = train_pairs(pairs, config, test, init, progress=progress, source=pairs_paths[0],
+                                  unlabeled=unlabeled)
     inputs = {f"pairs{i}": p for i, p in enumerate(pairs_paths)}
+    if unlabeled_path is not None:
+        inputs["unlabeled"] = unlabeled_path
     if test_path is not None:
         inputs["test"] = test_path
     if init is not None:

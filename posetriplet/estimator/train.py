@@ -29,8 +29,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from .. import metrics
-from .data import flip_keypoints, flip_points
+from .. import metrics, skeleton
+from .data import PERM, flip_keypoints, flip_points
 from .config import EstimatorConfig, TrainConfig
 from .model import TemporalModel
 from .threads import torch_threads
@@ -48,6 +48,29 @@ def pose_loss(predicted: torch.Tensor, target: torch.Tensor, kind: str = "mse") 
 def trajectory_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Root Euclidean error weighted by inverse true depth: ``mean(|p - t| / t_z)``."""
     return (torch.linalg.norm(predicted - target, dim=-1) / target[..., 2].abs().clamp_min(1e-3)).mean()
+
+
+def reprojection_loss(joints: torch.Tensor, slopes: torch.Tensor, confidence: torch.Tensor) -> torch.Tensor:
+    """Confidence-weighted distance between the projection of camera-frame ``joints``
+    ``(B, 17, 3)`` and the observed ray slopes ``(B, 17, 2)``, in metres at the subject:
+    each joint's slope error is scaled by its root's (detached) depth, so the term is
+    commensurate with the pose loss and does not reward pushing the body away."""
+    depth = joints[..., 2:].clamp_min(0.1)
+    error = torch.linalg.norm(joints[..., :2] / depth - slopes, dim=-1)
+    scale = joints[:, :1, 2].detach().clamp_min(0.1)
+    return (error * scale * confidence).sum() / confidence.sum().clamp_min(1e-6)
+
+
+def bones_of(pose: torch.Tensor) -> torch.Tensor:
+    """Bone lengths ``(B, 16)`` of poses ``(B, 17, 3)``, in ``skeleton.BONES`` order."""
+    parents, children = (list(x) for x in zip(*skeleton.BONES))
+    return torch.linalg.norm(pose[:, children] - pose[:, parents], dim=-1)
+
+
+def bone_length_loss(pose: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """Mean absolute difference (metres) between the bone lengths of poses ``(B, 17, 3)`` and
+    ``lengths`` ``(16,)``: the body size the 2D cannot tell, taken from the 3D side."""
+    return (bones_of(pose) - lengths).abs().mean()
 
 
 def default_device() -> torch.device:
@@ -77,17 +100,23 @@ class TrainResult:
 
 
 def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, progress: bool = True,
-          log_every: int = 50) -> TrainResult:
+          log_every: int = 50, unlabeled=None) -> TrainResult:
     """Train ``model`` in place on windows from ``sampler``.
 
-    ``evaluate(model) -> dict`` (optional) is called every ``eval_every`` steps and at the
-    end; its numbers go into the history.
+    ``unlabeled`` (optional, a :class:`.data.UnlabeledWindowSampler` of the real 2D) adds
+    the self-supervised terms of VideoPose3D's semi-supervised training on real input: the
+    reprojection of the prediction onto the observed keypoints (``reprojection_weight``) and
+    the bone lengths of the prediction against those of the 3D side
+    (``bone_length_weight``); ``unlabeled_batch_size`` real windows join every step, in the
+    same forward pass (so batch norm sees both). ``evaluate(model) -> dict`` (optional) is
+    called every ``eval_every`` steps and at the end; its numbers go into the history.
     """
     with torch_threads(config.num_threads):
-        return _train(model, sampler, config, evaluate, progress, log_every)
+        return _train(model, sampler, config, evaluate, progress, log_every, unlabeled)
 
 
-def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_every: int) -> TrainResult:
+def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_every: int,
+           unlabeled=None) -> TrainResult:
     device = next(model.parameters()).device
     torch.manual_seed(config.seed)
     model.seed_dropout([config.seed, 3])
@@ -101,7 +130,10 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     start = time.perf_counter()
     step = 0
     bar = tqdm(range(config.steps), desc="train", disable=not progress, mininterval=2.0)
-    running = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "n": 0}
+    semi = unlabeled is not None and config.unlabeled_batch_size > 0 and \
+        (config.reprojection_weight > 0 or config.bone_length_weight > 0)
+    zero = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "reprojection": 0.0, "bone": 0.0, "n": 0}
+    running = dict(zero)
     for step in bar:
         progress_frac = step / max(1, config.steps - 1)
         lr = config.lr * config.lr_decay ** (step / max(1, config.decay_every))
@@ -118,15 +150,35 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
             points = points.copy()
             slopes[flip] = flip_keypoints(slopes[flip])
             points[flip] = flip_points(points[flip])
+        n_labeled = len(slopes)
+        if semi:
+            real, confidence = unlabeled.sample(config.unlabeled_batch_size)
+            mirror = flip_rng.random(len(real)) < config.flip_probability
+            if mirror.any():
+                real, confidence = real.copy(), confidence.copy()
+                real[mirror] = flip_keypoints(real[mirror])
+                confidence[mirror] = confidence[mirror][:, PERM]
+            slopes = np.concatenate([slopes, real])
+            confidence = torch.from_numpy(np.ascontiguousarray(confidence)).to(device)
         slopes = torch.from_numpy(np.ascontiguousarray(slopes)).to(device)
         points = torch.from_numpy(np.ascontiguousarray(points)).to(device)
 
         model.train()
-        pose, root = model.forward_window(slopes)
+        pose_all, root_all = model.forward_window(slopes)
+        pose, root = pose_all[:n_labeled], root_all[:n_labeled]
         target_root = points[:, 0]
-        l_pose = pose_loss(pose, points - points[:, :1], config.pose_loss)
+        target_pose = points - points[:, :1]
+        l_pose = pose_loss(pose, target_pose, config.pose_loss)
         l_traj = trajectory_loss(root, target_root)
         loss = l_pose + config.trajectory_weight * l_traj
+        l_reproj = l_bone = torch.zeros((), device=device)
+        if semi:
+            real_pose, real_root = pose_all[n_labeled:], root_all[n_labeled:]
+            centre = slopes[n_labeled:, model.receptive_field // 2]
+            l_reproj = reprojection_loss(real_pose + real_root[:, None], centre, confidence)
+            lengths = bones_of(target_pose.detach()).mean(0)
+            l_bone = bone_length_loss(real_pose, lengths)
+            loss = loss + config.reprojection_weight * l_reproj + config.bone_length_weight * l_bone
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if config.grad_clip > 0:
@@ -136,6 +188,8 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         running["loss"] += float(loss.detach())
         running["pose"] += float(l_pose.detach())
         running["trajectory"] += float(l_traj.detach())
+        running["reprojection"] += float(l_reproj.detach())
+        running["bone"] += float(l_bone.detach())
         running["n"] += 1
         last = step == config.steps - 1
         over_time = config.max_seconds > 0 and time.perf_counter() - start > config.max_seconds
@@ -143,7 +197,7 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
             n = running.pop("n")
             record = {"step": step + 1, "lr": lr, "seconds": time.perf_counter() - start,
                       **{f"loss_{k}" if k != "loss" else k: v / n for k, v in running.items()}}
-            running = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "n": 0}
+            running = dict(zero)
             if evaluate is not None and (last or over_time or (config.eval_every and (step + 1) % config.eval_every == 0)):
                 record.update(evaluate(model))
             history.append(record)

@@ -1,9 +1,11 @@
 """The embedded demo mocap (``data/deepmimic_h36m17.npz``, see ``data/README.md``).
 
 Twenty DeepMimic clips converted to H36M-17 world joints (metres, Z up) at 16-60 fps.
-:func:`load_demo_mocap` resamples every clip to one rate; :data:`DEMO_TEST_CLIPS` is the
-documented held-out split (walk, run, jump, kick, punch and one turn); every other clip
-is unlabeled training 2D.
+:func:`load_demo_mocap` resamples every clip to one rate. Two splits:
+:func:`split_demo_in_time` (the pipeline's: the first 70% of every clip is unlabeled
+training 2D, the rest is the test split) and :func:`split_demo` (whole clips held out,
+:data:`DEMO_TEST_CLIPS`: walk, run, jump, kick, punch and one turn; what the benchmarks use
+to score on motion never trained on).
 """
 
 from __future__ import annotations
@@ -58,6 +60,32 @@ def load_demo_mocap(path: str | Path = DEMO_PATH, fps: float | None = 30.0) -> M
     return MotionSet.from_sequences(
         names, clips, per_sequence={"fps": np.array(out_fps)},
         fps=fps, attrs={"source_file": path.name})
+
+
+def split_demo_in_time(motion: MotionSet, train_fraction: float = 0.7) -> tuple[MotionSet, MotionSet]:
+    """``(train, test)``: the first ``train_fraction`` of every clip, and the rest.
+
+    Both sides hold every kind of motion and no frame is in both, as in the paper's protocol
+    (training and test subjects perform the same actions). Each piece keeps its clip's name
+    and source; frame arrays are cut, per-sequence arrays kept.
+    """
+    if not 0.0 < train_fraction < 1.0:
+        raise InputError(None, f"train_fraction must be strictly between 0 and 1, got {train_fraction}")
+    cut = np.maximum(1, np.minimum(motion.lengths - 1, np.round(motion.lengths * train_fraction).astype(np.int64)))
+    if (motion.lengths < 2).any():
+        short = [n for n, L in zip(motion.names, motion.lengths) if L < 2]
+        raise InputError(None, f"clip(s) too short to split in time: {', '.join(short)}")
+    offsets = motion.offsets
+
+    def piece(first: bool) -> MotionSet:
+        rows = np.concatenate([np.arange(o, o + c) if first else np.arange(o + c, e)
+                               for o, c, e in zip(offsets[:-1], cut, offsets[1:])])
+        lengths = cut if first else motion.lengths - cut
+        return MotionSet(list(motion.names), lengths, {k: v[rows] for k, v in motion.frames.items()},
+                         {k: v.copy() for k, v in motion.sequences.items()}, list(motion.sources), motion.fps,
+                         dict(motion.attrs))
+
+    return piece(True), piece(False)
 
 
 def split_demo(motion: MotionSet, test_clips=DEMO_TEST_CLIPS) -> tuple[MotionSet, MotionSet]:

@@ -10,7 +10,8 @@ class HumanoidConfig:
     """The simulated humanoid and its physics settings."""
 
     bone_lengths: tuple[float, ...] | None = None
-    """16 bone lengths in ``skeleton.BONES`` order (metres); ``None``: the demo data's subject."""
+    """16 bone lengths in ``skeleton.BONES`` order (metres); ``None``: the default body
+    (Human3.6M S1, ``humanoid.model.DEFAULT_BONE_LENGTHS``)."""
     body_mass: float | None = None
     """Total mass in kg; ``None``: 22 kg/m^2 times the squared standing height."""
     timestep: float = 1.0 / 150.0

@@ -121,9 +121,12 @@ def joint_range(body: str, axis: str) -> tuple[float, float]:
 
 # --- rest poses ---------------------------------------------------------------------
 
-#: The demo data's subject (``data/deepmimic_h36m17.npz``), fitted by :func:`fit_rest_pose`.
-DEFAULT_BONE_LENGTHS = (0.0849, 0.4215, 0.4099, 0.0849, 0.4215, 0.4099, 0.2362, 0.2239,
-                        0.1218, 0.1265, 0.1857, 0.2748, 0.2589, 0.1857, 0.2748, 0.2589)
+#: The default body when nothing is known about the subject: Human3.6M subject S1's bone
+#: lengths (metres, ``skeleton.BONES`` order; the reference skeleton of the H36M-17 layout,
+#: about 1.75 m tall). A documented prior, never measured from the data being processed:
+#: the self-supervised loop has no 3D to measure a subject from.
+DEFAULT_BONE_LENGTHS = (0.1329, 0.4429, 0.4542, 0.1329, 0.4429, 0.4542, 0.2334, 0.2571,
+                        0.1211, 0.1150, 0.1510, 0.2789, 0.2517, 0.1510, 0.2789, 0.2517)
 
 # Template directions of each bone in the rest pose (child - parent), unit vectors.
 _TEMPLATE_DIRECTIONS = {
@@ -408,29 +411,6 @@ class Humanoid:
         return qvel
 
 
-_DEFAULT_REST = None
-
-
 def default_rest_pose() -> np.ndarray:
-    """Rest pose of the demo data's subject (fitted once from the embedded mocap)."""
-    global _DEFAULT_REST
-    if _DEFAULT_REST is None:
-        _DEFAULT_REST = np.array(_DEMO_REST)
-    return _DEFAULT_REST.copy()
-
-
-# fit_rest_pose(all clips of data/deepmimic_h36m17.npz), rounded to 0.1 mm; regenerate
-# with `python -c "from posetriplet.humanoid.model import _print_demo_rest; _print_demo_rest()"`.
-_DEMO_REST = (
-    (0.0, 0.0, 0.0), (0.0, -0.0849, 0.0), (0.0, -0.0849, -0.4215), (0.0, -0.0849, -0.8314),
-    (0.0, 0.0849, 0.0), (0.0, 0.0849, -0.4215), (0.0, 0.0849, -0.8314), (0.0, 0.0, 0.2362),
-    (0.0, 0.0, 0.46), (0.0564, 0.0, 0.5641), (0.0367, 0.0, 0.6867), (-0.024, 0.1831, 0.4797),
-    (-0.024, 0.1831, 0.2049), (-0.024, 0.1831, -0.0541), (-0.024, -0.1831, 0.4797),
-    (-0.024, -0.1831, 0.2049), (-0.024, -0.1831, -0.0541),
-)
-
-
-def _print_demo_rest(path="data/deepmimic_h36m17.npz"):
-    data = np.load(path)
-    rest = fit_rest_pose([data[n] for n in data["clip_names"]])
-    print(np.round(rest, 4).tolist())
+    """Rest pose of the default body (:data:`DEFAULT_BONE_LENGTHS` along template directions)."""
+    return rest_pose_from_bone_lengths(DEFAULT_BONE_LENGTHS)

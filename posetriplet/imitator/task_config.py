@@ -31,6 +31,30 @@ class TrajectoryConfig:
 
 
 @dataclass(frozen=True)
+class BootstrapConfig:
+    """Procedural round-0 motion (the ``bootstrap`` stage; see :mod:`.bootstrap`)."""
+
+    sequences: int = 64
+    """Sequences generated."""
+    seconds: float = 8.0
+    """Length of each sequence."""
+    key_seconds: tuple[float, float] = (0.5, 1.5)
+    """Range of the time between two gesture keys."""
+    activity: tuple[float, float] = (0.3, 1.4)
+    """Range of the per-sequence gesture scale (1 = the spreads of ``GESTURES``)."""
+    crouch_probability: float = 0.35
+    """Share of sequences that crouch at times."""
+    max_crouch: float = 1.0
+    """Deepest crouch (1: hips flexed 80 degrees, knees 110)."""
+    still_probability: float = 0.25
+    """Share of sequences that stay roughly in place (gestures only, no gait)."""
+    lean_deg: float = 4.0
+    """Standard deviation of the root's random pitch and roll, degrees."""
+    seed: int = 0
+    """Seed of everything random here."""
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """Stepping, actions and observations."""
 

@@ -55,5 +55,9 @@ class ProjectConfig:
     """Bone-length augmentation: whole-body scale drawn from ``1 +- bone_global`` (0 = off)."""
     bone_per_bone: float = 0.0
     """Bone-length augmentation: extra per-bone scale from ``1 +- bone_per_bone`` (0 = off)."""
+    min_segment_frames: int = 10
+    """Simulated stretches shorter than this (after cutting fail-safe frames) are dropped."""
+    fail_safe_margin: int = 5
+    """Frames before a fail-safe reset that are cut with it (the humanoid already losing the reference)."""
     seed: int = 0
     """Seed of cameras, GAN training and augmentation."""

@@ -151,11 +151,61 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
     return ProjectResult(pairs, info)
 
 
-def project_files(motion_path, real_2d_path, out, config, *, round: int | None = None, stage: str = "project",
+def _fields(path) -> list[str]:
+    from ..store import read_store_fields
+
+    return read_store_fields(path)
+
+
+def simulated_segments(motion: MotionSet, min_frames: int, margin: int) -> tuple[MotionSet, dict]:
+    """The stretches of simulated motion the estimator may learn from.
+
+    A fail-safe frame (``fail_safe`` = 1, written by the imitator's rollout) is a copy of the
+    reference, not simulation, and the ``margin`` frames before it are the humanoid already
+    losing the reference; both are cut out, and each sequence is split at the cuts into
+    ``<name>/seg<i>`` pieces of at least ``min_frames`` frames. Motion without a
+    ``fail_safe`` field passes unchanged. Returns the pieces and counts of what was cut.
+    """
+    if "fail_safe" not in motion.frames or not len(motion):
+        return motion, {"fail_safe_frames": 0, "cut_frames": 0, "segments": len(motion)}
+    keep_rows, names, sources, lengths, seq_index = [], [], [], [], []
+    fail_total = cut_total = 0
+    offsets = motion.offsets
+    for i, name in enumerate(motion.names):
+        fail = np.asarray(motion.frames["fail_safe"][offsets[i]:offsets[i + 1]], dtype=bool)
+        fail_total += int(fail.sum())
+        bad = fail.copy()
+        for t in np.flatnonzero(fail):
+            bad[max(0, t - margin):t] = True
+        good = ~bad
+        # Runs of good frames: starts where good begins, stops where it ends.
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(np.int8), [0]])))
+        pieces = [(a, b) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_frames]
+        kept = sum(b - a for a, b in pieces)
+        cut_total += len(fail) - kept
+        for j, (a, b) in enumerate(pieces):
+            keep_rows.append(np.arange(offsets[i] + a, offsets[i] + b))
+            names.append(name if len(pieces) == 1 and a == 0 and b == len(fail) else f"{name}/seg{j}")
+            sources.append(motion.sources[i])
+            lengths.append(b - a)
+            seq_index.append(i)
+    info = {"fail_safe_frames": fail_total, "cut_frames": int(cut_total), "segments": len(names)}
+    if not names:
+        return motion.select(np.zeros(len(motion), dtype=bool)), info
+    rows = np.concatenate(keep_rows)
+    out = MotionSet(names, np.array(lengths), {k: v[rows] for k, v in motion.frames.items()},
+                    {k: v[np.array(seq_index)] for k, v in motion.sequences.items()}, sources, motion.fps,
+                    dict(motion.attrs))
+    return out, info
+
+
+def project_files(motion_paths, real_2d_path, out, config, *, round: int | None = None, stage: str = "project",
                   info_out=None, progress: bool = True) -> ProjectResult:
     """:func:`project_motion` from stores to a pair store (and an info JSON with the GAN log).
 
-    ``config`` is the whole :class:`posetriplet.config.Config` (``project`` and ``camera``).
+    ``motion_paths`` is one store or several (the round's imitated and re-imitated motion),
+    each cut to :func:`simulated_segments` first. ``config`` is the whole
+    :class:`posetriplet.config.Config` (``project`` and ``camera``).
     """
     import json
     from pathlib import Path
@@ -163,11 +213,30 @@ def project_files(motion_path, real_2d_path, out, config, *, round: int | None =
     from ..config import to_dict
     from ..store import atomic_path, make_provenance, read_store, write_store
 
-    motion = read_store(motion_path, fields=None)
+    if isinstance(motion_paths, (str, Path)):
+        motion_paths = [motion_paths]
+    pieces, cut = [], {}
+    for i, path in enumerate(motion_paths):
+        motion = read_store(path, fields=["joints_3d"] + (["fail_safe"] if "fail_safe" in _fields(path) else []))
+        motion, cut[str(path)] = simulated_segments(motion, config.project.min_segment_frames,
+                                                    config.project.fail_safe_margin)
+        if len(motion_paths) > 1:
+            motion.names = [f"{i}:{n}" for n in motion.names]
+        motion.frames = {"joints_3d": motion.frames["joints_3d"]}
+        motion.sequences = {k: v for k, v in motion.sequences.items() if k == "fps"}
+        if len(motion):
+            pieces.append(motion)
+    if not pieces:
+        raise InputError(motion_paths[0], "no simulated motion left to project after cutting fail-safe frames")
+    motion = MotionSet.concatenate(pieces)
     real = read_store(real_2d_path) if real_2d_path is not None else None
-    result = project_motion(motion, real, config.project, config.camera, progress=progress, source=motion_path)
+    result = project_motion(motion, real, config.project, config.camera, progress=progress,
+                            source=motion_paths[0])
+    result.info["segments"] = cut
     settings = {"project": to_dict(config.project), "camera": to_dict(config.camera)}
-    inputs = {"motion": motion_path, **({"real_2d": real_2d_path} if real_2d_path is not None else {})}
+    inputs = {f"motion{i}": p for i, p in enumerate(motion_paths)}
+    if real_2d_path is not None:
+        inputs["real_2d"] = real_2d_path
     write_store(out, result.pairs, make_provenance(stage, settings, inputs, round))
     if info_out is not None:
         with atomic_path(info_out) as tmp:

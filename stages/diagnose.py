@@ -1,0 +1,74 @@
+"""DVC stage `diagnose`: a round's generated data scored against the unlabeled clips' hidden 3D.
+
+Evaluation only: nothing the loop trains on reads its output. For the round's estimates
+(rounds >= 1) and imitated motion: root-relative P1 / P2 and root error in the camera
+frame (the imitated world motion goes back through the recovered extrinsics it carries),
+and the world-recovery up error; the imitation's figures (zero-termination share, falls
+per minute, residual force in body weights, foot skating, jitter against the reference,
+fail-safe share, hinge-angle spread); from the hallucinating rounds, what the hallucinator
+made and what re-imitation kept.
+"""
+
+import json
+
+import numpy as np
+from common import parser, run
+
+from posetriplet.evaluation import against_hidden, camera_frame_joints, up_error_degrees
+from posetriplet.store import atomic_path, read_store
+
+
+def imitation_figures(metrics: dict, imitated) -> dict:
+    rollout = metrics["rollout"]
+    out = {k: rollout.get(k) for k in ("zero_termination_share", "falls_per_minute", "residual_force_body_weights",
+                                       "foot_skating", "reference_foot_skating", "jitter", "reference_jitter",
+                                       "ground_penetration", "floating")}
+    out["tracking_mpjpe"] = 1000.0 * rollout["tracking_mpjpe"]
+    jitter, ref = rollout.get("jitter"), rollout.get("reference_jitter")
+    out["jitter_ratio"] = jitter / ref if jitter and ref else None
+    if "fail_safe" in imitated.frames:
+        out["fail_safe_share"] = float(np.mean(imitated.frames["fail_safe"]))
+    if "qpos" in imitated.frames:
+        out["hinge_angle_spread"] = float(imitated.frames["qpos"][:, 7:].std(axis=0).mean())
+    out["sequences"], out["frames"] = len(imitated), imitated.num_frames
+    return out
+
+
+def main():
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--hidden", required=True, help="the unlabeled clips' hidden 3D (prepare stage)")
+    p.add_argument("--imitated", required=True, help="the round's imitated store")
+    p.add_argument("--imitate-metrics", required=True, help="the round's imitate JSON")
+    p.add_argument("--estimated", help="the round's estimates of the unlabeled 2D (rounds >= 1)")
+    p.add_argument("--hallucinate-metrics", help="the round's hallucinate JSON (hallucinating rounds)")
+    p.add_argument("--reimitate-metrics", help="the round's re-imitation JSON (hallucinating rounds)")
+    p.add_argument("--out", required=True, help="diagnosis JSON to write")
+    args = p.parse_args()
+    hidden = read_store(args.hidden)
+    imitated = read_store(args.imitated)
+    result = {"round": args.round, "imitation": imitation_figures(json.load(open(args.imitate_metrics)), imitated)}
+    if args.estimated:
+        estimated = read_store(args.estimated)
+        result["estimated"] = against_hidden(estimated.frames["joints_3d_camera"].astype(np.float64), estimated,
+                                             hidden, args.estimated)
+        result["estimated"]["up_error_deg"] = up_error_degrees(estimated, hidden)
+        result["imitated"] = against_hidden(camera_frame_joints(imitated), imitated, hidden, args.imitated)
+    if args.hallucinate_metrics:
+        result["hallucination"] = json.load(open(args.hallucinate_metrics)).get("summary", {})
+    if args.reimitate_metrics:
+        reimitation = json.load(open(args.reimitate_metrics))
+        result["reimitation"] = {"kept_sequences": reimitation["kept_sequences"],
+                                 "rolled_out_sequences": reimitation["rolled_out_sequences"],
+                                 **{k: reimitation["rollout"].get(k) for k in
+                                    ("zero_termination_share", "foot_skating", "jitter", "reference_jitter")}}
+    with atomic_path(args.out) as tmp:
+        tmp.write_text(json.dumps(result, indent=2) + "\n")
+    line = f"round {args.round}: imitation zero-termination share {result['imitation']['zero_termination_share']:.2f}"
+    if "estimated" in result:
+        line += (f"; estimates P1 {result['estimated']['mpjpe']:.0f} mm, root {result['estimated']['root_error']:.0f} mm;"
+                 f" imitated P1 {result['imitated']['mpjpe']:.0f} mm")
+    print(line)
+
+
+if __name__ == "__main__":
+    run(main)
