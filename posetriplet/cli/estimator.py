@@ -8,9 +8,10 @@ feet on the ground, bone lengths of the humanoid); any other output path is writ
 motion store with both.
 
 ``posetriplet train-supervised --mocap FILE --out CKPT`` trains the same estimator on real
-3D motion (a store, a keypoint npz with ``poses_3d``, or the demo mocap npz) projected with
-a fresh heuristic camera per training window: the upper bound of the self-supervised loop,
-and the way to use 3D data you have.
+3D motion (a store, a keypoint npz with ``poses_3d``, the demo mocap npz, a BVH file, an AMC
+file with its ASF beside it, or a folder of BVH/AMC files) projected with a fresh heuristic
+camera per training window: the upper bound of the self-supervised loop, and the way to use
+3D data you have.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("train-supervised", help="train the estimator on 3D mocap (the oracle)",
                               description=__doc__.split("\n\n")[2])
-    p.add_argument("--mocap", required=True, type=Path, help="3D motion: store, keypoint npz or demo mocap npz")
+    p.add_argument("--mocap", required=True, type=Path, help="3D motion: store, keypoint npz, demo npz, BVH, AMC (.asf beside) "
+                                                                   "or a folder of BVH/AMC files")
     p.add_argument("--out", required=True, type=Path, help="checkpoint to write (.pt)")
     p.add_argument("--profile", "--config", dest="profile", default="default",
                    help="config profile (smoke, default, paper or a YAML path)")

@@ -1,8 +1,10 @@
-"""Imitator commands: ``imitate`` (reference store -> simulated store + policy + metrics).
+"""Imitator commands: ``imitate`` (reference motion -> simulated store + policy + metrics).
 
 ``posetriplet imitate --reference FILE --out STORE [--init-policy CKPT] [--profile P]`` runs the
-same library call as the DVC ``imitate`` stage. The policy checkpoint and the metrics JSON go
-next to the output store unless ``--policy-out`` / ``--metrics-out`` say otherwise.
+same library call as the DVC ``imitate`` stage. The reference is any motion with world 3D
+joints: a store, a keypoint npz with ``poses_3d``, the demo mocap npz, a BVH, an AMC with its
+ASF beside it, or a folder of them. The policy checkpoint and the metrics JSON go next to
+the output store unless ``--policy-out`` / ``--metrics-out`` say otherwise.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "imitate", help="make reference motion physically plausible with the PPO imitator",
         description=__doc__.split("\n\n")[1])
-    p.add_argument("--reference", type=Path, help="reference motion store (omit: round 0, random root paths)")
+    p.add_argument("--reference", type=Path, help="reference motion: store, npz, BVH, AMC or a mocap folder "
+                                                             "(omit: round 0, random root paths)")
     p.add_argument("--out", required=True, type=Path, help="simulated motion store to write")
     p.add_argument("--init-policy", type=Path, help="warm-start from this policy checkpoint")
     p.add_argument("--profile", default="default", help="config profile (smoke, default, paper or a YAML path)")

@@ -90,7 +90,7 @@ def load_motion(path: str | Path) -> MotionSet:
                         "files": {n: _file_info(part, n) for part in parts for n in part.names}}
         return joined
     if not path.exists():
-        raise InputError(path, "no such file or store")
+        raise InputError(path, "no such store" if path.suffix == ".zarr" else "no such file or store")
     suffix = path.suffix.lower()
     if suffix == ".bvh":
         return import_bvh(path)

@@ -190,13 +190,16 @@ def imitate_files(reference_path: str | Path | None, out: str | Path, config: Co
                   init_policy: str | Path | None = None, keep_clean_only: bool | None = None,
                   video: str | Path | None = None, stage: str = "imitate", round: int | None = None,
                   progress: bool = True) -> ImitationResult:
-    """:func:`imitate` from and to files: the reference store in; the simulated store, the policy
-    checkpoint, the metrics JSON (and optionally a video of the first sequence) out, all atomic."""
+    """:func:`imitate` from and to files: the reference motion in (any file
+    :func:`posetriplet.formats.load_motion` reads: a store, an npz, a BVH, an AMC); the simulated
+    store, the policy checkpoint, the metrics JSON (and optionally a video of the first sequence)
+    out, all atomic."""
     import json
 
-    from ..store import atomic_path, make_provenance, read_store, write_store
+    from ..formats import load_motion
+    from ..store import atomic_path, make_provenance, write_store
 
-    reference = read_store(reference_path) if reference_path is not None else None
+    reference = load_motion(reference_path) if reference_path is not None else None
     result = imitate(reference, config, init_policy=init_policy, policy_out=policy_out,
                      source=str(reference_path or "round 0"), keep_clean_only=keep_clean_only,
                      progress=progress)
