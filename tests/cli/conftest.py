@@ -1,5 +1,8 @@
 """Small input files for the CLI tests, and a runner that captures exit code and output."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -66,3 +69,35 @@ def vp3d_files(tmp_path):
                                   "keypoints_symmetry": [[1, 3, 5, 7, 9, 11, 13, 15], [2, 4, 6, 8, 10, 12, 14, 16]],
                                   "video_metadata": {"v1": {"w": 1280, "h": 720}}})
     return {"3d": p3, "2d": p2, "custom": pc}
+
+
+# --- mocap files (the hand-made samples of tests/formats/mocap_samples.py) ----------------
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "formats"))
+
+
+@pytest.fixture
+def mocap_bvh(tmp_path):
+    """A LAFAN1-named BVH in centimetres, 20 frames at 30 fps, a smooth sway of every joint."""
+    from mocap_samples import LAFAN_JOINTS, bvh_text, channel_count
+
+    t = np.linspace(0, 1, 20)[:, None]
+    phases = np.random.default_rng(0).uniform(0, 2 * np.pi, channel_count(LAFAN_JOINTS))
+    motion = 15.0 * np.sin(2 * np.pi * t + phases)  # degrees
+    motion[:, :3] = np.column_stack([0.5 * t[:, 0], np.full(20, 0.95), np.zeros(20)])  # root walks 0.5 m along x
+    path = tmp_path / "walk.bvh"
+    path.write_text(bvh_text(LAFAN_JOINTS, motion, scale=100.0))
+    return path
+
+
+@pytest.fixture
+def mocap_amc(tmp_path):
+    """A CMU-named ASF/AMC pair (``cmu/07.asf`` beside ``cmu/07_01.amc``), 12 frames."""
+    from mocap_samples import amc_text, asf_text
+
+    folder = tmp_path / "cmu"
+    folder.mkdir()
+    (folder / "07.asf").write_text(asf_text())
+    frames = [{"lfemur": [20 * np.sin(i / 3), 0, 0], "rfemur": [-20 * np.sin(i / 3), 0, 0]} for i in range(12)]
+    (folder / "07_01.amc").write_text(amc_text(frames))
+    return folder / "07_01.amc"
