@@ -29,8 +29,15 @@ def pad_edges(slopes: np.ndarray, pad: int) -> np.ndarray:
     return np.concatenate([np.repeat(slopes[:1], pad, 0), slopes, np.repeat(slopes[-1:], pad, 0)])
 
 
+#: Largest ray slope (``|x / z|`` or ``|y / z|``: the tangent of the angle off the optical
+#: axis) the estimator takes: 5 is 79 degrees off axis, far outside any training view. Only
+#: keypoints of joints behind or beside the camera go beyond it, and they overflow the model.
+MAX_RAY_SLOPE = 5.0
+
+
 def check_keypoints(slopes: np.ndarray, source=None, name: str | None = None) -> np.ndarray:
-    """Validate one sequence of ray slopes ``(T, 17, 2)``; raises :class:`InputError`."""
+    """Validate one sequence of ray slopes ``(T, 17, 2)``: shape, finite values, and every
+    slope within :data:`MAX_RAY_SLOPE`; raises :class:`InputError` naming the frames."""
     where = f"sequence {name!r}: " if name else ""
     slopes = np.asarray(slopes)
     if slopes.ndim != 3 or slopes.shape[1:] != (skeleton.NUM_JOINTS, 2):
@@ -40,6 +47,17 @@ def check_keypoints(slopes: np.ndarray, source=None, name: str | None = None) ->
         raise InputError(source, f"{where}zero-length sequence")
     if not np.isfinite(slopes).all():
         raise InputError(source, f"{where}keypoints hold NaN or inf values (fill missing joints on import)")
+    far = (np.abs(slopes) > MAX_RAY_SLOPE).any(axis=-1)
+    if far.any():
+        frames = np.flatnonzero(far.any(axis=1))
+        t = int(frames[0])
+        j = int(np.flatnonzero(far[t])[0])
+        off = float(np.abs(slopes[t, j]).max())
+        raise InputError(source, f"{where}keypoints far outside the image or behind the camera in {len(frames)} "
+                                 f"frame(s) from frame {t} to {int(frames[-1])} (first: {skeleton.JOINT_NAMES[j]}, "
+                                 f"{off:.3g} focal lengths off the optical axis; at most {MAX_RAY_SLOPE:g}); "
+                                 "import the keypoints with posetriplet import, which treats such points as "
+                                 "missing (docs/formats.md)")
     return slopes.astype(np.float32)
 
 

@@ -19,11 +19,13 @@ description is in ``docs/formats.md``):
 - ``layout``: ``h36m17`` (default), ``coco17`` or ``h36m32``; converted to H36M-17 on
   import (see :mod:`posetriplet.skeleton`).
 
-Missing keypoints (NaN coordinates or confidence 0) are repaired, not rejected, when the
-gap is short: :func:`posetriplet.motion.fill_gaps` interpolates gaps of up to ``max_gap``
-frames per joint and the repaired joints keep confidence 0. Longer gaps, a joint that is
-missing throughout, all-missing sequences, inf values, wrong shapes and unknown keys are
-one-line :class:`InputError`\\ s naming the file.
+Missing keypoints (NaN coordinates, confidence 0, or more than :data:`OUTSIDE_IMAGE_LIMIT`
+image sizes outside the image, as projections of joints behind the camera are) are
+repaired, not rejected, when the gap is short: :func:`posetriplet.motion.fill_gaps`
+interpolates gaps of up to ``max_gap`` frames per joint and the repaired joints keep
+confidence 0. Longer gaps, a joint that is missing throughout, all-missing sequences, inf
+values, camera-frame 3D behind the camera, wrong shapes and unknown keys are one-line
+:class:`InputError`\\ s naming the file.
 """
 
 from __future__ import annotations
@@ -45,6 +47,11 @@ from ..store import CAMERA_FIELDS, MotionSet, atomic_path
 DEFAULT_FPS = 30.0
 #: Longest run of missing frames (per joint) that is interpolated on import.
 DEFAULT_MAX_GAP = 10
+#: A 2D keypoint more than this many image widths left or right of the image (heights above
+#: or below it) counts as missing. Detectors report points inside the image and a joint
+#: just out of frame stays within a fraction of an image size; the projection of a joint
+#: behind or beside the camera lands anywhere (10^7 px made the estimator overflow).
+OUTSIDE_IMAGE_LIMIT = 1.0
 #: Joint count of each layout a keypoint file may use.
 LAYOUT_JOINTS: dict[str, int] = {"h36m17": 17, "coco17": 17, "h36m32": 32}
 
@@ -107,7 +114,7 @@ def check_layout(layout: Any, source) -> str:
 # --- cleaning one sequence -------------------------------------------------------------
 
 def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str = "h36m17",
-                    max_gap: int = DEFAULT_MAX_GAP) -> tuple[np.ndarray, np.ndarray, int]:
+                    max_gap: int = DEFAULT_MAX_GAP, image_size=None) -> tuple[np.ndarray, np.ndarray, int]:
     """Validate, convert to H36M-17 and repair one sequence of 2D keypoints.
 
     Args:
@@ -117,6 +124,8 @@ def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str 
         confidence: optional ``(T, J)``; 0 (or NaN) = missing.
         layout: a :data:`LAYOUT_JOINTS` name.
         max_gap: longest gap (frames, per joint) that is interpolated.
+        image_size: ``(width, height)``; keypoints more than :data:`OUTSIDE_IMAGE_LIMIT`
+            image sizes outside it count as missing.
 
     Returns:
         ``(joints_2d (T, 17, 2) float32, confidence (T, 17) float32, repaired)``:
@@ -134,9 +143,11 @@ def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str 
         conf = np.nan_to_num(conf.astype(np.float64), nan=0.0, posinf=np.inf)
         if np.isinf(conf).any() or (conf < 0).any():
             raise InputError(source, f"confidence of {label} holds negative or inf values")
-    missing = ~np.isfinite(kp).all(axis=-1) | (conf <= 0)
+    far = outside_image(kp, image_size) if image_size is not None else np.zeros(kp.shape[:2], dtype=bool)
+    note = _outside_note(kp, far, image_size, layout)
+    missing = ~np.isfinite(kp).all(axis=-1) | (conf <= 0) | far
     if missing.all():
-        raise InputError(source, f"{label}: every keypoint is missing (NaN or confidence 0)")
+        raise InputError(source, f"{label}: every keypoint is missing (NaN or confidence 0){note}")
     kp[missing] = np.nan  # so joints derived from a missing one are missing too
     conf[missing] = 0.0
     kp, conf = skeleton.to_h36m17(kp, layout, conf)
@@ -144,9 +155,44 @@ def clean_keypoints(source, label: str, keypoints, confidence=None, layout: str 
     try:
         filled, _ = fill_gaps(kp, valid, max_gap)
     except ValueError as e:
-        raise InputError(source, f"{label}: {e}")
+        raise InputError(source, f"{label}: {e}{note}")
     conf = np.where(valid, conf, 0.0)
     return filled.astype(np.float32), conf.astype(np.float32), int((~valid).sum())
+
+
+def outside_image(keypoints: np.ndarray, image_size, limit: float = OUTSIDE_IMAGE_LIMIT) -> np.ndarray:
+    """``(T, J)`` True where a keypoint ``(T, J, 2)`` lies more than ``limit`` image sizes
+    outside the image ``(width, height)``."""
+    width, height = (float(v) for v in np.asarray(image_size).reshape(2))
+    x, y = keypoints[..., 0], keypoints[..., 1]
+    with np.errstate(invalid="ignore"):
+        return (x < -limit * width) | (x > (1 + limit) * width) | (y < -limit * height) | (y > (1 + limit) * height)
+
+
+def _outside_note(kp, far, image_size, layout) -> str:
+    if not far.any():
+        return ""
+    t, j = (int(v) for v in np.argwhere(far)[0])
+    names = {"h36m17": skeleton.JOINT_NAMES, "coco17": skeleton.COCO17_NAMES}.get(layout)
+    joint = names[j] if names else f"joint {j}"
+    width, height = np.asarray(image_size, dtype=float).reshape(2)
+    return (f"; {int(far.sum())} keypoint(s) lie more than {OUTSIDE_IMAGE_LIMIT:g} image size outside the "
+            f"{width:g}x{height:g} image and count as missing (first: frame {t}, {joint} at "
+            f"({kp[t, j, 0]:.4g}, {kp[t, j, 1]:.4g}); a joint behind the camera?)")
+
+
+def check_in_front_of_camera(source, label: str, joints_camera: np.ndarray) -> None:
+    """Refuse camera-frame joints at or behind the camera (``z <= 0``): their 2D projections
+    are meaningless, so a sequence pairing them with keypoints cannot be right."""
+    behind = joints_camera[..., 2] <= 0
+    if not behind.any():
+        return
+    frames = np.flatnonzero(behind.any(axis=1))
+    t = int(frames[0])
+    j = int(np.flatnonzero(behind[t])[0])
+    raise InputError(source, f"{label}: joints at or behind the camera (z <= 0) in {len(frames)} frame(s) from "
+                             f"frame {t} (first: {skeleton.JOINT_NAMES[j]} at z = {joints_camera[t, j, 2]:.3g} m); "
+                             "camera-frame poses paired with 2D keypoints must be in front of the camera")
 
 
 def check_joint_array(source, label: str, values, layout: str, dims: int) -> np.ndarray:
@@ -239,10 +285,14 @@ def import_keypoints(path: str | Path, *, fps: float | None = None,
     for name in names:
         frames: dict[str, np.ndarray] = {}
         if name in per_seq["keypoints"]:
+            raw = check_joint_array(path, f"keypoints/{name}", read_array(data, per_seq["keypoints"][name], path),
+                                    layout, 2)
+        # the image size decides which keypoints are too far outside to be real
+        camera = _camera(path, name, value, needs_image=name in per_seq["keypoints"])
+        if name in per_seq["keypoints"]:
             conf = read_array(data, per_seq["confidence"][name], path) if name in per_seq["confidence"] else None
-            joints_2d, conf, count = clean_keypoints(
-                path, f"keypoints/{name}", read_array(data, per_seq["keypoints"][name], path),
-                conf, layout, max_gap)
+            joints_2d, conf, count = clean_keypoints(path, f"keypoints/{name}", raw, conf, layout, max_gap,
+                                                     image_size=camera[1])
             frames["joints_2d"], frames["confidence"] = joints_2d, conf
             repaired += count
         for prefix, field in (("poses_3d", POSES_3D_FRAMES[frame]), ("poses_3d_world", "joints_3d"),
@@ -253,6 +303,8 @@ def import_keypoints(path: str | Path, *, fps: float | None = None,
                                            f"{frame} frame, and {prefix}/{name} is too)")
                 frames[field] = check_poses_3d(
                     path, f"{prefix}/{name}", read_array(data, per_seq[prefix][name], path), layout)
+                if field == "joints_3d_camera" and "joints_2d" in frames:
+                    check_in_front_of_camera(path, f"{prefix}/{name}", frames[field])
         lengths = {k: len(v) for k, v in frames.items()}
         if len(set(lengths.values())) > 1:
             raise InputError(path, f"sequence {name!r}: fields have different lengths {lengths}")
@@ -261,7 +313,7 @@ def import_keypoints(path: str | Path, *, fps: float | None = None,
             raise InputError(path, f"fps of sequence {name!r} must be positive, got {float(rate)}")
         sequences.append(frames)
         rates.append(float(rate))
-        cameras.append(_camera(path, name, value, needs_image="joints_2d" in frames))
+        cameras.append(camera)
 
     with_camera = [c is not None for c in cameras]
     if any(with_camera) and not all(with_camera):

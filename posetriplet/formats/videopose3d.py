@@ -243,7 +243,8 @@ def import_h36m_2d(path: str | Path, *, subjects=None, max_gap: int = DEFAULT_MA
                                        "per-camera arrays")
             for index, keypoints in enumerate(views):
                 label = f"positions_2d[{subject!r}][{action!r}][{index}]"
-                joints_2d, conf, count = clean_keypoints(path, label, keypoints, None, layout, max_gap)
+                image_size = H36M_INTRINSICS[H36M_CAMERA_IDS[index]][4:]
+                joints_2d, conf, count = clean_keypoints(path, label, keypoints, None, layout, max_gap, image_size)
                 repaired += count
                 names.append(f"{subject}/{action}/{H36M_CAMERA_IDS[index]}")
                 sources.append(f"{subject}/{action}")
@@ -329,7 +330,7 @@ def import_custom(path: str | Path, *, fps: float | None = None, max_gap: int = 
             raise InputError(path, f"positions_2d[{video!r}]['custom'] must be a non-empty list of arrays")
         for index, keypoints in enumerate(views):
             label = f"positions_2d[{video!r}]['custom'][{index}]"
-            joints_2d, conf, count = clean_keypoints(path, label, keypoints, None, layout, max_gap)
+            joints_2d, conf, count = clean_keypoints(path, label, keypoints, None, layout, max_gap, size)
             repaired += count
             names.append(str(video) if len(views) == 1 else f"{video}/{index}")
             sequences.append({"joints_2d": joints_2d, "confidence": conf})

@@ -53,3 +53,39 @@ def test_estimate_bad_input(run, tmp_path, oracle):
     code, _, err = run("train-supervised", "--mocap", DEMO_PATH, "--out", tmp_path / "x.pt", "--profile", "smoke",
                        "--exclude", "nope")
     assert code == 2 and "nope" in err
+
+
+def test_estimate_keypoints_of_joints_behind_the_camera(run, tmp_path, oracle):
+    """The issue's case: 2D keypoints of 10^7 px. In a keypoint npz they count as missing
+    (repaired when the run is short, a one-line error naming sequence, joint and frames when
+    long); in a store that bypassed the importer the estimator refuses them by frame."""
+    from posetriplet.formats import load_motion
+    from posetriplet.store import write_store
+
+    rng = np.random.default_rng(0)
+    kp = rng.uniform(300, 700, size=(30, 17, 2)).astype(np.float32)
+    kp[8:11, 16] = 1e7
+    short = tmp_path / "short.npz"
+    np.savez(short, **{"keypoints/a": kp, "image_size": np.array([1000, 1000])})
+    code, _, err = run("estimate", "--model", oracle, "--input", short, "--out", tmp_path / "short_est.npz")
+    assert code == 0, err
+    poses = np.load(tmp_path / "short_est.npz")["poses_3d/a"]
+    assert np.isfinite(poses).all() and np.abs(poses).max() < 100
+
+    kp[8:28, 16] = 1e7
+    long = tmp_path / "long.npz"
+    np.savez(long, **{"keypoints/a": kp, "image_size": np.array([1000, 1000])})
+    code, _, err = run("estimate", "--model", oracle, "--input", long, "--out", tmp_path / "long_est.npz")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert f"error: {long}: keypoints/a: r_wrist is missing for 20 frames from frame 8" in err
+    assert "lie more than 1 image size outside the 1000x1000 image" in err
+    assert not (tmp_path / "long_est.npz").exists()
+
+    bypassed = load_motion(short)
+    bypassed.frames["joints_2d"][8:11, 16] = 1e7
+    write_store(tmp_path / "raw.zarr", bypassed)
+    code, _, err = run("estimate", "--model", oracle, "--input", tmp_path / "raw.zarr", "--out", tmp_path / "r.npz")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert (f"error: {tmp_path / 'raw.zarr'}: sequence 'a': keypoints far outside the image or behind the camera in "
+            "3 frame(s) from frame 8 to 10 (first: r_wrist, 8.73e+03 focal lengths off the optical axis") in err
+    assert "joints_3d_camera" not in err

@@ -57,9 +57,9 @@ def test_file_wide_and_per_sequence_camera_and_fps(tmp_path):
 
 
 def test_fps_option_only_fills_in_a_missing_rate(tmp_path):
-    path = save(tmp_path / "k.npz", **{"keypoints/a": keypoints(5), "image_size": np.array([100, 100])})
+    path = save(tmp_path / "k.npz", **{"keypoints/a": keypoints(5), "image_size": np.array([1000, 1000])})
     assert import_keypoints(path, fps=24.0).fps == 24.0
-    path = save(tmp_path / "k2.npz", **{"keypoints/a": keypoints(5), "image_size": np.array([100, 100]),
+    path = save(tmp_path / "k2.npz", **{"keypoints/a": keypoints(5), "image_size": np.array([1000, 1000]),
                                         "fps": np.array(60.0)})
     assert import_keypoints(path, fps=24.0).fps == 60.0
 
@@ -94,11 +94,11 @@ def test_long_gap_is_an_error_naming_the_joint(tmp_path):
 def test_joint_or_sequence_missing_throughout_is_an_error(tmp_path):
     kp = keypoints(10)
     kp[:, 0] = np.nan
-    path = save(tmp_path / "j.npz", **{"keypoints/a": kp, "image_size": np.array([10, 10])})
+    path = save(tmp_path / "j.npz", **{"keypoints/a": kp, "image_size": np.array([1000, 1000])})
     with pytest.raises(InputError, match="hip is missing in every frame"):
         import_keypoints(path)
     path = save(tmp_path / "all.npz", **{"keypoints/a": keypoints(4), "confidence/a": np.zeros((4, 17)),
-                                         "image_size": np.array([10, 10])})
+                                         "image_size": np.array([1000, 1000])})
     with pytest.raises(InputError, match="every keypoint is missing"):
         import_keypoints(path)
 
@@ -244,3 +244,56 @@ def test_poses_3d_frame_selects_the_field_and_round_trips(tmp_path):
     np.savez(tmp_path / "bad.npz", **{"poses_3d/a": cam, "poses_3d_frame": np.array("image")})
     with pytest.raises(InputError, match="poses_3d_frame must be 'world' or 'camera'"):
         import_keypoints(tmp_path / "bad.npz")
+
+
+# --- degenerate keypoints: far outside the image, behind the camera -----------------------
+
+def test_keypoints_far_outside_the_image_are_repaired_as_missing(tmp_path):
+    kp = keypoints(30)
+    kp[10:13, skeleton.JOINT_INDEX["r_wrist"]] = [1e7, 5e6]      # a joint behind the camera, 3 frames
+    kp[20, skeleton.JOINT_INDEX["l_ankle"]] = [500, -1001]       # just over one image height above
+    kp[21, skeleton.JOINT_INDEX["l_ankle"]] = [1999, -999]       # within one image size: kept
+    path = save(tmp_path / "far.npz", **{"keypoints/a": kp, "image_size": np.array([1000, 1000])})
+    motion = import_keypoints(path)
+    conf, joints = motion.frames["confidence"], motion.frames["joints_2d"]
+    r_wrist, l_ankle = skeleton.JOINT_INDEX["r_wrist"], skeleton.JOINT_INDEX["l_ankle"]
+    assert (conf[10:13, r_wrist] == 0).all() and conf[20, l_ankle] == 0 and conf[21, l_ankle] == 1
+    assert motion.attrs["interpolated_keypoints"] == 4
+    np.testing.assert_allclose(joints[11, r_wrist], 0.5 * (kp[9, r_wrist] + kp[13, r_wrist]), rtol=1e-5)
+    np.testing.assert_allclose(joints[21, l_ankle], [1999, -999])
+    assert np.abs(joints).max() < 2000
+
+
+def test_long_runs_far_outside_the_image_name_the_sequence_joint_and_frames(tmp_path):
+    kp = keypoints(40)
+    kp[5:25, skeleton.JOINT_INDEX["r_wrist"]] = 1e7
+    path = save(tmp_path / "behind.npz", **{"keypoints/clip": kp, "image_size": np.array([1920, 1080])})
+    with pytest.raises(InputError) as e:
+        import_keypoints(path)
+    message = str(e.value)
+    assert message.startswith(str(path)) and "\n" not in message
+    assert ("keypoints/clip: r_wrist is missing for 20 frames from frame 5 (at most 10 are interpolated); 20 "
+            "keypoint(s) lie more than 1 image size outside the 1920x1080 image and count as missing (first: "
+            "frame 5, r_wrist at (1e+07, 1e+07); a joint behind the camera?)") in message
+
+
+def test_coco_keypoints_far_outside_are_named_in_the_source_layout(tmp_path):
+    kp = keypoints(12)
+    kp[:, skeleton.COCO17_NAMES.index("l_wrist")] = -5e6
+    path = save(tmp_path / "coco.npz", **{"keypoints/v": kp, "layout": np.array("coco17"),
+                                          "image_size": np.array([1000, 1000])})
+    with pytest.raises(InputError, match=r"l_wrist is missing in every frame; 12 keypoint\(s\) lie more than 1 image "
+                                         r"size outside .* \(first: frame 0, l_wrist at \(-5e\+06, -5e\+06\)"):
+        import_keypoints(path)
+
+
+def test_camera_frame_poses_behind_the_camera_are_refused_beside_2d(tmp_path):
+    cam = np.random.default_rng(2).normal(scale=0.3, size=(8, 17, 3)) + [0, 0, 4]
+    cam[3:5, skeleton.JOINT_INDEX["head"], 2] = -0.5
+    path = save(tmp_path / "gt.npz", **{"keypoints/a": keypoints(8), "poses_3d_camera/a": cam,
+                                        "image_size": np.array([1000, 1000])})
+    with pytest.raises(InputError, match=r"poses_3d_camera/a: joints at or behind the camera \(z <= 0\) in 2 frame\(s\) "
+                                         r"from frame 3 \(first: head at z = -0.5 m\)"):
+        import_keypoints(path)
+    only_3d = save(tmp_path / "3d.npz", **{"poses_3d_camera/a": cam})  # no 2D to contradict: accepted
+    assert import_keypoints(only_3d).frames["joints_3d_camera"].shape == (8, 17, 3)

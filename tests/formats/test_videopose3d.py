@@ -187,6 +187,23 @@ def test_nan_detections_are_repaired_or_rejected(tmp_path):
         import_h36m_2d(save_2d(tmp_path / "bad.npz", {"S1": {"A": views}}))
 
 
+def test_detections_far_outside_the_image_count_as_missing(tmp_path):
+    views = [np.full((30, 17, 2), 500.0, dtype=np.float32) for _ in range(4)]
+    views[0][4:6, 13] = 2001.0  # camera 54138969 is 1000x1002: more than one width to the right
+    views[0][7, 13] = 1999.0    # within one image size: a joint just out of frame, kept
+    motion = import_h36m_2d(save_2d(tmp_path / "far.npz", {"S1": {"A": views}}))
+    conf = motion.sequence("S1/A/54138969")["confidence"]
+    assert (conf[4:6, 13] == 0).all() and conf[7, 13] == 1 and motion.attrs["interpolated_keypoints"] == 2
+    coco = np.full((10, 17, 2), 300.0, dtype=np.float32)
+    coco[:, 0] = [1e7, 300.0]  # the nose, in every frame
+    meta = dict(COCO_META, video_metadata={"v": {"w": 640, "h": 480}})
+    path = tmp_path / "data_2d_custom_far.npz"
+    np.savez_compressed(path, positions_2d={"v": {"custom": [coco]}}, metadata=meta)
+    with pytest.raises(InputError, match=r"neck_nose is missing in every frame; 10 keypoint\(s\) lie more than 1 "
+                                         r"image size outside the 640x480 image"):
+        import_custom(path)
+
+
 @pytest.mark.parametrize("positions, message", [
     ({"S1": {"A": np.zeros((4, 25, 3), np.float32)}}, "has 25 joints, expected 32"),
     ({"S1": {"A": np.full((4, 32, 3), 1500.0, np.float32)}}, "millimetres"),
