@@ -33,8 +33,9 @@ def register(subparsers) -> None:
     p.add_argument("--no-cameras", dest="cameras", action="store_false", default=None,
                    help="vp3d-h36m-3d: one world-frame sequence per action instead of one per camera")
     p.add_argument("--skeleton", type=Path, help="asf-amc: the ASF file (default: the .asf beside each .amc)")
-    p.add_argument("--units", choices=("auto", "m", "cm", "mm", "in"),
-                   help="bvh, asf-amc: the file's length unit (default auto: from the skeleton's size)")
+    p.add_argument("--units", choices=("auto", "m", "cm", "mm", "in", "cmu"),
+                   help="bvh, asf-amc: the file's length unit; cmu = inches x 0.45, the "
+                        "CMU database's (default auto: from the skeleton's size)")
     p.add_argument("--up", choices=("y", "z"), help="bvh, asf-amc: the file's up axis (default y)")
     p.add_argument("--joint-map", type=Path, help="bvh, asf-amc: JSON/YAML {h36m_joint: source joint} for "
                                                   "skeletons the built-in conventions do not know")

@@ -28,9 +28,11 @@ from ..errors import InputError
 from ..motion import resample as resample_frames
 from ..store import MotionSet
 
-#: Length units a mocap file may be in -> metres per unit.
-UNIT_SCALES: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
-UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres", "in": "inches"}
+#: Length units a mocap file may be in -> metres per unit. ``cmu`` is the CMU database's
+#: ``:units length 0.45`` (inches times 0.45), which BVH conversions of it (cgspeed's) keep.
+UNIT_SCALES: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu": 0.0254 / 0.45}
+UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres", "in": "inches",
+              "cmu": "CMU units (inches times 0.45)"}
 #: File up axis -> rotation taking file coordinates to the project's world (Z up).
 #: Y up: ``(x, y, z) -> (x, -z, y)``, a turn of +90 degrees about x, so a file's +Z
 #: (the usual BVH forward) becomes the world's -Y; the inverse of the BVH exporter's axes.

@@ -12,6 +12,7 @@ from posetriplet import skeleton
 from posetriplet.errors import InputError
 from posetriplet.formats import load_motion
 from posetriplet.formats.asf_amc import import_asf_amc
+from posetriplet.formats.bvh import import_bvh
 
 IDX = skeleton.JOINT_INDEX
 Y_UP = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
@@ -234,3 +235,54 @@ def test_bad_asf_files(tmp_path, edit, problem):
     with pytest.raises(InputError) as e:
         import_asf_amc(tmp_path / "test_01.amc")
     assert str(e.value).startswith(str(path)) and problem in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+# CMU bone -> (cgspeed BVH joint at the bone's start, its parent joint)
+CGSPEED = {"lowerback": ("LowerBack", "Hips"), "upperback": ("Spine", "LowerBack"), "thorax": ("Spine1", "Spine"),
+           "lowerneck": ("Neck", "Spine1"), "upperneck": ("Neck1", "Neck"), "head": ("Head", "Neck1")}
+for s, side in (("l", "Left"), ("r", "Right")):
+    CGSPEED.update({f"{s}hipjoint": (f"{s.upper()}HipJoint", "Hips"), f"{s}femur": (f"{side}UpLeg", f"{s.upper()}HipJoint"),
+                    f"{s}tibia": (f"{side}Leg", f"{side}UpLeg"), f"{s}foot": (f"{side}Foot", f"{side}Leg"),
+                    f"{s}clavicle": (f"{side}Shoulder", "Spine1"), f"{s}humerus": (f"{side}Arm", f"{side}Shoulder"),
+                    f"{s}radius": (f"{side}ForeArm", f"{side}Arm")})
+
+
+def test_cmu_as_bvh_in_cmu_units_gives_the_same_joints_as_the_asf(tmp_path):
+    """The same random motion written as ASF/AMC and as a cgspeed-style BVH (joints at bone
+    starts, lengths in CMU's inches x 0.45): both conventions give the same 17 joints, and
+    the BVH's unit is detected as ``cmu``."""
+    bones = [(n, p, d, length, "0 0 0 XYZ", dof) for n, p, d, length, _, dof in CMU_BONES]
+    vector = {n: np.array(d, float) * length for n, _, d, length, _, _ in bones}
+    parent = {n: p for n, p, *_ in bones}
+    rng = np.random.default_rng(7)
+    frames = []
+    for _ in range(3):
+        frame = {n: list(rng.uniform(-50, 50, len(dof.split()))) for n, *_, dof in bones if dof}
+        frame["root"] = [0.2, STANDING, -0.1, *rng.uniform(-40, 40, 3)]
+        frames.append(frame)
+    (tmp_path / "s.asf").write_text(asf_text(bones))
+    (tmp_path / "s.amc").write_text(amc_text(frames, bones))
+    asf = import_asf_amc(tmp_path / "s.amc")
+
+    joints = [("Hips", None, (0, 0, 0), "Xposition Yposition Zposition Zrotation Yrotation Xrotation")]
+    for name, bone_parent, _, _, _, dof in bones:
+        joint, joint_parent = CGSPEED[name]
+        offset = vector[bone_parent] if bone_parent != "root" else np.zeros(3)
+        channels = " ".join(f"{d[1].upper()}rotation" for d in reversed(dof.split()))  # rx ry rz: Rz Ry Rx
+        joints.append((joint, joint_parent, tuple(offset), channels))
+    for side, s in (("Left", "l"), ("Right", "r")):
+        joints.append((f"{side}Hand", f"{side}ForeArm", tuple(vector[f"{s}radius"]), ""))
+    ends = {"LeftFoot": vector["lfoot"], "RightFoot": vector["rfoot"], "Head": vector["head"],
+            "LeftHand": (0.05, 0, 0), "RightHand": (-0.05, 0, 0)}
+    rows = []
+    for frame in frames:
+        root = np.array(frame["root"])
+        row = [*(root[:3] * INCH / 0.45), root[5], root[4], root[3]]
+        for name, *_, dof in bones:
+            row += list(reversed(frame[name])) if dof else []
+        rows.append(row)
+    (tmp_path / "s.bvh").write_text(bvh_text(joints, rows, scale=0.45 / INCH, end_sites=ends))
+    bvh = import_bvh(tmp_path / "s.bvh")
+    assert bvh.attrs["skeleton_convention"] == "cmu-bvh" and bvh.attrs["units"] == "cmu"
+    assert asf.attrs["units"] == "in"
+    np.testing.assert_allclose(bvh.frames["joints_3d"], asf.frames["joints_3d"], atol=2e-5)
