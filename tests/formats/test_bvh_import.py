@@ -4,6 +4,7 @@ conventions and bad input."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -362,3 +363,25 @@ def test_a_folder_becomes_one_sequence_per_file(write_bvh_file, tmp_path):
     assert m.names == ["a", "sub/b"] and m.lengths.tolist() == [5, 3]
     assert m.fps is None and m.sequences["fps"].tolist() == [30.0, 60.0]
     assert set(m.attrs["files"]) == {"a", "sub/b"} and m.attrs["files"]["a"]["units"] == "cm"
+
+
+# --- the documentation -------------------------------------------------------------------
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "formats.md"
+
+
+def test_the_documented_convention_table_is_the_code():
+    from posetriplet.formats.joint_map import describe_conventions
+
+    assert describe_conventions() in DOCS.read_text()
+
+
+def test_the_documented_joint_map_example_works(write_bvh_file, tmp_path):
+    text = DOCS.read_text()
+    example = text.split("```yaml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "map.yaml").write_text(example)
+    odd = write_bvh_file("odd.bvh", rename={"LeftUpLeg": "LThigh", "RightUpLeg": "RThigh", "Neck": "Collar"},
+                         scale=100.0)
+    m = import_bvh(odd, joint_map=tmp_path / "map.yaml")
+    assert m.attrs["joint_map"]["head"] == "Head extended by its own bone"
+    assert m.attrs["joint_map"]["l_hip"] == "LThigh"
