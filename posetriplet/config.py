@@ -22,6 +22,7 @@ from .camera import CameraSamplerConfig, StudioRigConfig
 from .detector import DetectorNoiseConfig
 from .errors import InputError
 from .estimator.config import EstimatorConfig, TrainConfig
+from .hallucinator.config import HallucinatorConfig
 from .imitator.ppo_config import ImitateConfig, PPOConfig
 from .imitator.task_config import BootstrapConfig, ImitatorConfig
 from .projector.config import ProjectConfig
@@ -75,6 +76,7 @@ class Config:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     project: ProjectConfig = field(default_factory=ProjectConfig)
+    hallucinate: HallucinatorConfig = field(default_factory=HallucinatorConfig)
 
 
 def _closest(name: str, choices) -> str:
