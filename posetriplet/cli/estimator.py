@@ -37,7 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, type=Path, help="checkpoint to write (.pt)")
     p.add_argument("--profile", "--config", dest="profile", default="default",
                    help="config profile (smoke, default, paper or a YAML path)")
-    p.add_argument("--test", type=Path, help="store / npz with 2D input and camera-frame 3D to evaluate on")
+    p.add_argument("--test", type=Path, help="test motion: 2D input with camera-frame 3D, or world 3D (e.g. a "
+                                             "held-out BVH) seen by one seeded virtual camera per sequence")
     p.add_argument("--exclude", default="", help="source clips to leave out, comma separated")
     p.add_argument("--steps", type=int, help="override train.steps")
     p.add_argument("--metrics-out", type=Path, help="metrics JSON (default: next to the checkpoint)")

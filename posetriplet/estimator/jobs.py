@@ -156,10 +156,31 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
     return summary
 
 
+def _test_views(test: MotionSet, config: Config, source) -> MotionSet:
+    """A test set as given when it has 2D input; world 3D motion alone (a BVH, a mocap
+    store) seen by one seeded virtual camera per sequence (``config.camera``), so that held-out
+    mocap can score the oracle."""
+    from ..camera import CameraSampler
+    from ..views import view_motion
+
+    if "joints_2d" in test.frames:
+        return test
+    if "joints_3d" not in test.frames:
+        raise InputError(source, "the test motion has neither 2D keypoints nor world 3D joints to view")
+    sampler = CameraSampler(config.camera, seed=np.random.default_rng([config.train.seed, 3]))
+    try:
+        return view_motion(test, sampler)
+    except ValueError as e:
+        raise InputError(source, str(e).splitlines()[0])
+
+
 def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Config, *, test_path=None,
                            exclude: tuple[str, ...] = (), metrics_out=None, progress: bool = True) -> dict:
-    """The oracle from files: 3D mocap (store, keypoint npz with ``poses_3d`` or the demo
-    mocap npz) minus the ``exclude``\\ d source clips -> checkpoint (+ metrics JSON)."""
+    """The oracle from files: 3D mocap (any file :func:`~posetriplet.formats.load_motion`
+    reads: store, keypoint npz with ``poses_3d``, demo npz, BVH, AMC, a mocap folder) minus the
+    ``exclude``\\ d source clips -> checkpoint (+ metrics JSON). ``test_path`` is 2D input
+    with camera-frame 3D, or world 3D motion, which one seeded virtual camera per sequence
+    turns into such pairs."""
     motion = load_motion(mocap_path)
     if exclude:
         unknown = set(exclude) - set(motion.sources)
@@ -168,7 +189,7 @@ def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Conf
         motion = motion.select(np.array([s not in set(exclude) for s in motion.sources]))
         if not len(motion):
             raise InputError(mocap_path, "every clip is excluded")
-    test = load_motion(test_path) if test_path is not None else None
+    test = _test_views(load_motion(test_path), config, test_path) if test_path is not None else None
     start = time.perf_counter()
     result, summary = train_supervised(motion, config, test, progress=progress, source=mocap_path)
     summary["wall_seconds"] = time.perf_counter() - start

@@ -81,9 +81,15 @@ def test_render_and_export_a_bvh(run, tmp_path, mocap_bvh):
 
 
 def test_train_supervised_on_bvh_and_a_mocap_folder(run, tmp_path, mocap_bvh, mocap_amc):
-    code, out, err = run("train-supervised", "--mocap", mocap_bvh, "--out", tmp_path / "o.pt", "--profile", "smoke")
+    code, out, err = run("train-supervised", "--mocap", mocap_bvh, "--out", tmp_path / "o.pt", "--profile", "smoke",
+                         "--test", mocap_amc)
     assert code == 0, err
-    assert json.loads(out.splitlines()[0])["steps"] == 6 and (tmp_path / "o.pt").exists()
+    brief = json.loads(out.splitlines()[0])
+    assert brief["steps"] == 6 and (tmp_path / "o.pt").exists()
+    # the 3D-only test mocap was seen by a virtual camera and scored
+    assert brief["test"]["mpjpe"] > 0
+    metrics = json.loads((tmp_path / "o.metrics.json").read_text())
+    assert list(metrics["test"]["per_sequence"]) == ["07_01"]
     folder = mocap_amc.parent
     mocap_bvh.rename(folder / "walk.bvh")
     code, out, err = run("train-supervised", "--mocap", folder, "--out", tmp_path / "f.pt", "--profile", "smoke",
