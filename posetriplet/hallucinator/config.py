@@ -24,7 +24,7 @@ class ModelConfig:
     measurement, see docs/hallucinator.md); ``rmib``: the recurrent reference (Harvey et al.
     2020: state/offset/target encoders, time-to-arrival embedding, scheduled target noise,
     an LSTM run frame by frame)."""
-    base: str = "lerp"
+    base: str = "hermite"
     """The interpolation the network's output is a residual over: ``lerp`` (linear, the
     Delta-Interpolator's) or ``hermite`` (cubic, starting with the context's velocity)."""
     pose_residual: bool = True
@@ -86,7 +86,7 @@ class InbetweenTrainConfig:
     reverse_probability: float = 0.5
     """Share of windows played backwards (kinematically plausible motion either way; it
     doubles the variety of the little data there is)."""
-    speed_range: tuple[float, float] = (0.8, 1.25)
+    speed_range: tuple[float, float] = (0.5, 2.0)
     """Training clips are also resampled at speeds in this range (time-warp augmentation);
     ``(1, 1)`` disables it. Yaw needs no augmentation: windows are seen in the heading
     frame of their last context frame."""

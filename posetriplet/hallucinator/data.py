@@ -91,15 +91,17 @@ class WindowSampler:
         self.config = config
         self.context = config.context
         self.rng = np.random.default_rng(seed)
-        self.clips = [resample(c.joints, 1.0, 1.0 / s) if s != 1.0 else c.joints
-                      for c in clips for s in speed_factors(config.speed_range)]
-        self.lengths = np.array([len(c) for c in self.clips], dtype=np.int64)
         shortest = config.min_context + config.gap_min + 1
-        if not len(self.clips) or self.lengths.max() < shortest:
-            longest = int(self.lengths.max()) if len(self.clips) else 0
+        # Too short at its own speed is too short: slowing it down would invent the frames.
+        usable = [c.joints for c in clips if len(c.joints) >= shortest]
+        if not usable:
+            longest = max((len(c.joints) for c in clips), default=0)
             raise InputError(source, f"no clean clip is long enough to train on: the longest has {longest} "
                                      f"frames, a window needs {shortest} (min_context {config.min_context} + "
                                      f"gap_min {config.gap_min} + 1 target)")
+        self.clips = [resample(c, 1.0, 1.0 / s) if s != 1.0 else c
+                      for c in usable for s in speed_factors(config.speed_range)]
+        self.lengths = np.array([len(c) for c in self.clips], dtype=np.int64)
         self.gap_max = int(min(config.gap_max, self.lengths.max() - config.min_context - 1))
 
     def sample(self, batch: int, gap: int) -> np.ndarray:

@@ -81,7 +81,7 @@ def scores(pred: np.ndarray, truth: np.ndarray, last_context: np.ndarray) -> dic
     error = np.linalg.norm(pred - truth, axis=-1)
     root = skeleton.ROOT
     pose = np.linalg.norm((pred - pred[..., root:root + 1, :]) - (truth - truth[..., root:root + 1, :]), axis=-1)
-    bones = np.abs(geometry.bone_lengths(torch.from_numpy(pred)) - geometry.bone_lengths(torch.from_numpy(truth)))
+    bones = (geometry.bone_lengths(torch.from_numpy(pred)) - geometry.bone_lengths(torch.from_numpy(truth))).abs().numpy()
     origin, rotation = geometry.heading_frame(torch.from_numpy(last_context).double())
 
     def local(x):
