@@ -32,8 +32,8 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("train-supervised", help="train the estimator on 3D mocap (the oracle)",
                               description=__doc__.split("\n\n")[2])
-    p.add_argument("--mocap", required=True, type=Path, help="3D motion: store, keypoint npz, demo npz, BVH, AMC (.asf beside) "
-                                                                   "or a folder of BVH/AMC files")
+    p.add_argument("--mocap", required=True, type=Path,
+                   help="3D motion: store, keypoint npz, demo npz, BVH, AMC (.asf beside) or a folder of BVH/AMC files")
     p.add_argument("--out", required=True, type=Path, help="checkpoint to write (.pt)")
     p.add_argument("--profile", "--config", dest="profile", default="default",
                    help="config profile (smoke, default, paper or a YAML path)")

@@ -330,6 +330,11 @@ def _is_number(text: str) -> bool:
         return False
 
 
+def _frame_rotation(order: str, angles_xyz, unit: str) -> np.ndarray:
+    """``C`` (3, 3) of an ``axis`` / ``orientation``: angles about x, y, z applied in ``order``."""
+    return ordered_rotation(order, {a: _angles([v], unit) for a, v in zip("xyz", angles_xyz)})[0]
+
+
 def asf_amc_skeleton_motion(asf: ASF, values: dict[str, np.ndarray], frames: int, angle: str, fps: float,
                             fps_source: str) -> SkeletonMotion:
     """Forward kinematics (module docstring) of AMC ``values`` on ``asf``, in file units
@@ -353,14 +358,14 @@ def asf_amc_skeleton_motion(asf: ASF, values: dict[str, np.ndarray], frames: int
             root_angles[channel[1].lower()] = _angles(root[:, k], angle)
     rotation_order = "".join(c[1] for c in asf.root_order if c[0] == "R")
     motion_rotation = ordered_rotation(rotation_order, root_angles) if rotation_order else np.eye(3)[None]
-    frame_c = ordered_rotation(asf.root_axis, {a: _angles([v], asf.angle) for a, v in zip("xyz", asf.root_orientation)})[0]
+    frame_c = _frame_rotation(asf.root_axis, asf.root_orientation, asf.angle)
     rotations[:, 0] = frame_c @ motion_rotation @ frame_c.T
     positions[:, 0] = translation
 
     for name in asf.order:
         bone = asf.bones[name]
         j, p = index[name], index[asf.parent[name]]
-        frame_c = ordered_rotation(bone.axis_order, {a: _angles([v], asf.angle) for a, v in zip("xyz", bone.axis)})[0]
+        frame_c = _frame_rotation(bone.axis_order, bone.axis, asf.angle)
         if bone.dof:
             dof_angles = {d[1]: _angles(values[name][:, k], angle) for k, d in enumerate(bone.dof)}
             local = frame_c @ ordered_rotation("".join(d[1] for d in bone.dof), dof_angles) @ frame_c.T

@@ -174,7 +174,7 @@ def read_bvh(path: str | Path) -> BVH:
     first = next((i for i, line in enumerate(lines) if line.strip()), None)
     if first is None or lines[first].split()[0].upper() != "HIERARCHY":
         raise InputError(path, "not a BVH file (it does not start with HIERARCHY)")
-    motion_at = next((i for i, line in enumerate(lines) if line.split()[:1] == ["MOTION"]), None)
+    motion_at = next((i for i, line in enumerate(lines) if [t.upper() for t in line.split()[:1]] == ["MOTION"]), None)
     if motion_at is None:
         raise InputError(path, "no MOTION section (truncated file?)")
     names, parents, offsets, channels, end_sites = _parse_hierarchy(path, lines, first, motion_at)

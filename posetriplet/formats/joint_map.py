@@ -26,15 +26,14 @@ import difflib
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
 from .. import skeleton
 from ..errors import InputError
 
-Spec = Union[tuple, str]  # normalised: ("joint", name) | ("end_site", name) | ("extend", name) | ("mean", specs)
-
+# A spec, normalised: ("joint", name) | ("end_site", name) | ("extend", name) | ("mean", (spec, ...)).
 
 def J(name: str) -> tuple:
     return ("joint", name)

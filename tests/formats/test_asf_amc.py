@@ -224,8 +224,8 @@ GOOD_ASF = asf_text()
     (lambda t: t.replace("axis 90 0 90 XYZ", "axis 90 0 90 XYY"), "axis order must be a permutation of XYZ"),
     (lambda t: t.replace("direction 0 -1 0", "direction 0 -1", 1), "direction needs 3 number(s)"),
     (lambda t: t.replace("    root lhipjoint", "    root lhipjont"), "'lhipjont' in the hierarchy is not a bone"),
-    (lambda t: t.replace("lhipjoint rhipjoint lowerback", "rhipjoint lowerback"), "lhipjoint, lfemur, ltibia, lfoot are not "
-                                                                                  "connected to root"),
+    (lambda t: t.replace("lhipjoint rhipjoint lowerback", "rhipjoint lowerback"),
+     "lhipjoint, lfemur, ltibia, lfoot are not connected to root"),
     (lambda t: "hello\n" + t, "not an ASF file"),
 ])
 def test_bad_asf_files(tmp_path, edit, problem):
@@ -241,7 +241,8 @@ def test_bad_asf_files(tmp_path, edit, problem):
 CGSPEED = {"lowerback": ("LowerBack", "Hips"), "upperback": ("Spine", "LowerBack"), "thorax": ("Spine1", "Spine"),
            "lowerneck": ("Neck", "Spine1"), "upperneck": ("Neck1", "Neck"), "head": ("Head", "Neck1")}
 for s, side in (("l", "Left"), ("r", "Right")):
-    CGSPEED.update({f"{s}hipjoint": (f"{s.upper()}HipJoint", "Hips"), f"{s}femur": (f"{side}UpLeg", f"{s.upper()}HipJoint"),
+    CGSPEED.update({f"{s}hipjoint": (f"{s.upper()}HipJoint", "Hips"),
+                    f"{s}femur": (f"{side}UpLeg", f"{s.upper()}HipJoint"),
                     f"{s}tibia": (f"{side}Leg", f"{side}UpLeg"), f"{s}foot": (f"{side}Foot", f"{side}Leg"),
                     f"{s}clavicle": (f"{side}Shoulder", "Spine1"), f"{s}humerus": (f"{side}Arm", f"{side}Shoulder"),
                     f"{s}radius": (f"{side}ForeArm", f"{side}Arm")})

@@ -292,8 +292,8 @@ def test_camera_frame_poses_behind_the_camera_are_refused_beside_2d(tmp_path):
     cam[3:5, skeleton.JOINT_INDEX["head"], 2] = -0.5
     path = save(tmp_path / "gt.npz", **{"keypoints/a": keypoints(8), "poses_3d_camera/a": cam,
                                         "image_size": np.array([1000, 1000])})
-    with pytest.raises(InputError, match=r"poses_3d_camera/a: joints at or behind the camera \(z <= 0\) in 2 frame\(s\) "
-                                         r"from frame 3 \(first: head at z = -0.5 m\)"):
+    with pytest.raises(InputError, match=r"poses_3d_camera/a: joints at or behind the camera \(z <= 0\) in 2 "
+                                         r"frame\(s\) from frame 3 \(first: head at z = -0.5 m\)"):
         import_keypoints(path)
     only_3d = save(tmp_path / "3d.npz", **{"poses_3d_camera/a": cam})  # no 2D to contradict: accepted
     assert import_keypoints(only_3d).frames["joints_3d_camera"].shape == (8, 17, 3)
