@@ -123,18 +123,18 @@ def body_length(rest_h36m: np.ndarray) -> float:
     return legs + chain("hip", "spine", "thorax", "neck_nose", "head")
 
 
-def detect_units(length: float, source) -> str:
-    """The unit (a :data:`UNIT_SCALES` key) that makes a skeleton ``length`` file units
-    long closest to :data:`TYPICAL_BODY_LENGTH` (on a log scale); an InputError when even
-    that is outside :data:`PLAUSIBLE_BODY_LENGTH`."""
+def detect_units(length: float, source, candidates=tuple(UNIT_SCALES)) -> str:
+    """The unit (one of ``candidates``, :data:`UNIT_SCALES` keys) that makes a skeleton
+    ``length`` file units long closest to :data:`TYPICAL_BODY_LENGTH` (on a log scale); an
+    InputError when even that is outside :data:`PLAUSIBLE_BODY_LENGTH`."""
     if not np.isfinite(length) or length <= 0:
         raise InputError(source, "the skeleton has no size (every bone has zero length); cannot tell its units")
-    best = min(UNIT_SCALES, key=lambda u: abs(np.log(length * UNIT_SCALES[u] / TYPICAL_BODY_LENGTH)))
+    best = min(candidates, key=lambda u: abs(np.log(length * UNIT_SCALES[u] / TYPICAL_BODY_LENGTH)))
     metres = length * UNIT_SCALES[best]
     lo, hi = PLAUSIBLE_BODY_LENGTH
     if not lo <= metres <= hi:
         raise InputError(source, f"cannot tell the units: the skeleton measures {length:.4g} file units from "
-                                 f"ankle to head, not a human size in {', '.join(UNIT_SCALES)}; give --units")
+                                 f"ankle to head, not a human size in {', '.join(candidates)}; give --units")
     return best
 
 
@@ -166,7 +166,9 @@ def to_h36m_sequence(source: Path, name: str, motion: SkeletonMotion, kind: str,
     joints, rest = h36m_points(motion, mapping)
     length = body_length(rest) * length_scale
     detected = units is None
-    units = detect_units(length, source) if detected else units
+    # an ASF's own ":units length" already undid CMU's 0.45, so only plain units remain
+    candidates = tuple(u for u in UNIT_SCALES if kind != "asf" or u != "cmu")
+    units = detect_units(length, source, candidates) if detected else units
     scale = UNIT_SCALES[units] * length_scale
     metres = length * UNIT_SCALES[units]
     lo, hi = PLAUSIBLE_BODY_LENGTH
