@@ -109,3 +109,13 @@ def test_imitate_a_bvh_reference(run, tmp_path, mocap_bvh):
     sim = read_store(out)
     assert sim.names == ["walk"] and {"joints_3d", "qpos"} <= set(sim.frames)
     assert sim.attrs["provenance"]["inputs"]["reference"]["path"] == str(mocap_bvh)
+
+
+def test_train_inbetween_on_a_bvh(run, tmp_path, mocap_bvh):
+    import importlib.util
+
+    if importlib.util.find_spec("posetriplet.cli.hallucinator") is None:
+        pytest.skip("the in-betweening commands are not in this checkout")
+    code, out, err = run("train-inbetween", "--mocap", mocap_bvh, "--out", tmp_path / "h.pt", "--profile", "smoke")
+    assert code == 0, err
+    assert (tmp_path / "h.pt").exists()
