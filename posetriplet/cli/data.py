@@ -23,7 +23,7 @@ from ..store import atomic_path, make_provenance, summarize, write_store
 def register(subparsers) -> None:
     p = subparsers.add_parser("import", help="convert a keypoint / mocap file into a motion store",
                               description="Convert FILE into a Zarr motion store (formats: docs/formats.md).")
-    p.add_argument("file", type=Path, help="input file")
+    p.add_argument("file", type=Path, help="input file (bvh, asf-amc: also a folder of them)")
     p.add_argument("--format", required=True, dest="fmt", metavar="FMT", help=", ".join(sorted(IMPORTERS)))
     p.add_argument("--out", required=True, type=Path, help="output store (directory, e.g. x.zarr)")
     p.add_argument("--fps", type=float, help="frame rate of sequences the file gives none for "
