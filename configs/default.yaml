@@ -20,3 +20,9 @@ imitator:
 estimator: {channels: 256, filter_widths: [3, 3, 3]}
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794}
 project: {cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
+# Hallucinator: a 2-layer width-96 transformer predicting a residual over Hermite
+# interpolation (docs/hallucinator.md); 16 new 10-second sequences per round.
+hallucinate:
+  model: {kind: delta, width: 96, layers: 2, pose_residual: 0.5}
+  train: {steps: 1000, batch_size: 64, gap_max: 30}
+  generate: {num_sequences: 16, sequence_frames: 300, key_interval: 30}

@@ -27,9 +27,11 @@ class ModelConfig:
     base: str = "hermite"
     """The interpolation the network's output is a residual over: ``lerp`` (linear, the
     Delta-Interpolator's) or ``hermite`` (cubic, starting with the context's velocity)."""
-    pose_residual: bool = True
-    """Learn a residual for every joint; ``False``: for the root only (the body pose is the
-    interpolation's, moved with the learned root trajectory)."""
+    pose_residual: float = 0.5
+    """Share of the learned pose residual (each joint's residual minus the root's) applied at
+    inference; training learns all of it. The root's residual is always applied in full.
+    Measured on held-out demo clips, the full pose residual generalises worse than half of
+    it (docs/hallucinator.md); 0 learns and applies the root trajectory only."""
     width: int = 96
     """``delta``: token width of the transformer; ``rmib``: width of the LSTM state."""
     layers: int = 2
@@ -57,7 +59,7 @@ class ModelConfig:
 class InbetweenTrainConfig:
     """Training of the in-betweening model."""
 
-    steps: int = 1500
+    steps: int = 1000
     """Optimiser steps (one batch of windows each)."""
     batch_size: int = 64
     """Windows per step."""

@@ -71,6 +71,12 @@ def baseline(method: str, context: np.ndarray, target: np.ndarray, gap: int) -> 
         out = geometry.zero_velocity(ctx[:, -1], goal, gap)
     elif method == "hermite":
         out = geometry.hermite(ctx[:, -2], ctx[:, -1], goal, gap)
+    elif method in ("lerp_bones", "hermite_bones"):
+        # What an untrained model gives (its output head starts at zero): the base
+        # interpolation rebuilt with bone lengths blended between the ends.
+        out = baseline(method.split("_")[0], context, target, gap)
+        bones = geometry.interpolated_bone_lengths(ctx[:, -1], goal, gap)
+        return geometry.set_bone_lengths(torch.from_numpy(out).double(), bones).numpy().astype(np.float32)
     else:
         raise ValueError(f"unknown baseline {method!r}")
     return out.numpy().astype(np.float32)

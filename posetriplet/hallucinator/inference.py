@@ -25,11 +25,13 @@ def model_device(model) -> torch.device:
 
 
 def predict(model, context: torch.Tensor, target: torch.Tensor, gap: int, z: torch.Tensor | None = None,
-            keep_bone_lengths: bool | None = None) -> torch.Tensor:
+            keep_bone_lengths: bool | None = None, pose_scale: float | None = None) -> torch.Tensor:
     """Gap frames ``(B, gap, 17, 3)`` between world ``context (B, C, 17, 3)`` and ``target
     (B, 17, 3)``; differentiable (training calls it too). ``z``: noise ``(B, model.noise_dim)``
-    (default zeros)."""
+    (default zeros). ``pose_scale``: share of the learned pose residual applied (default
+    ``model.config.pose_residual``; training applies all of it)."""
     keep = model.config.keep_bone_lengths if keep_bone_lengths is None else keep_bone_lengths
+    pose_scale = model.config.pose_residual if pose_scale is None else pose_scale
     batch = context.shape[0]
     origin, rotation = geometry.heading_frame(context[:, -1])
     ctx = geometry.to_local(context, origin, rotation)
@@ -39,9 +41,12 @@ def predict(model, context: torch.Tensor, target: torch.Tensor, gap: int, z: tor
         z = context.new_zeros(batch, max(1, model.noise_dim))
     out = model(ctx.reshape(batch, -1, FEATURES), goal.reshape(batch, FEATURES),
                 base.reshape(batch, gap, FEATURES), z).reshape(batch, gap, skeleton.NUM_JOINTS, 3)
-    if not model.config.pose_residual:
-        # Only the root's residual: the whole body moves with it, its pose is the base's.
-        out = base + (out - base)[:, :, skeleton.ROOT:skeleton.ROOT + 1]
+    if pose_scale != 1.0:
+        # The root's residual moves the whole body; the rest of each joint's residual (the
+        # pose) is shrunk towards the interpolation's pose.
+        residual = out - base
+        root = residual[:, :, skeleton.ROOT:skeleton.ROOT + 1]
+        out = base + root + pose_scale * (residual - root)
     if keep:
         out = geometry.set_bone_lengths(out, geometry.interpolated_bone_lengths(ctx[:, -1], goal, gap))
     return geometry.to_world(out, origin, rotation)

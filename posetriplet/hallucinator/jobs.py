@@ -29,8 +29,8 @@ from .evaluation import canonical_windows, evaluate, motion_quality, nearest_nei
 from .train import TrainResult, build, default_device, train
 
 #: Model fields that define the weights; a warm start must match them.
-ARCHITECTURE_FIELDS = ("kind", "base", "pose_residual", "width", "layers", "heads", "feedforward",
-                       "encoder_width", "noise_dim", "max_gap")
+ARCHITECTURE_FIELDS = ("kind", "base", "width", "layers", "heads", "feedforward", "encoder_width",
+                       "noise_dim", "max_gap")
 
 
 def _json(path, payload: dict) -> None:

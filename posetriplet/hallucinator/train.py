@@ -112,6 +112,8 @@ def _train(model, sampler, config: HallucinatorConfig, discriminators, progress,
     d_optimizer = torch.optim.Adam(discriminators.parameters(), lr=t.discriminator_lr, betas=(0.5, 0.9)) \
         if adversarial else None
     c = t.context
+    # Training fits the whole pose residual; model.pose_residual only shrinks it at inference.
+    pose_scale = 1.0 if model.config.pose_residual > 0 else 0.0
     history: list[dict] = []
     running: dict[str, float] = {}
     count = 0
@@ -131,13 +133,14 @@ def _train(model, sampler, config: HallucinatorConfig, discriminators, progress,
             if k > 1:
                 with torch.no_grad():
                     rep = lambda x: x[batch - noisy:].repeat(k, *([1] * (x.dim() - 1)))  # noqa: E731
-                    guess = predict(model, rep(context), rep(target), g, candidates.reshape(k * noisy, -1))
+                    guess = predict(model, rep(context), rep(target), g, candidates.reshape(k * noisy, -1),
+                                    pose_scale=pose_scale)
                     error = torch.linalg.norm(guess - rep(truth), dim=-1).mean((1, 2)).reshape(k, noisy)
                     best = error.argmin(0)
                 z[batch - noisy:] = candidates[best, torch.arange(noisy, device=device)]
             else:
                 z[batch - noisy:] = candidates[0]
-        pred = predict(model, context, target, g, z)
+        pred = predict(model, context, target, g, z, pose_scale=pose_scale)
         l_pos = torch.linalg.norm(pred - truth, dim=-1).mean()
         l_bone = (geometry.bone_lengths(pred) - geometry.bone_lengths(truth)).abs().mean()
         loss = l_pos + t.bone_weight * l_bone

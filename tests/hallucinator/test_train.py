@@ -40,7 +40,7 @@ def test_training_beats_its_starting_point_on_the_training_windows(three_clips):
     from posetriplet.hallucinator.evaluation import evaluate
 
     # An untrained model is its base interpolation (the output head starts at zero).
-    config = tiny_config(train={"steps": 80, "batch_size": 16, "gap_min": 8, "gap_max": 8, "lr": 3e-3,
+    config = tiny_config(model={"pose_residual": 1.0}, train={"steps": 80, "batch_size": 16, "gap_min": 8, "gap_max": 8, "lr": 3e-3,
                                 "speed_range": [1.0, 1.0], "mirror_probability": 0.0, "reverse_probability": 0.0})
     result = run(three_clips, config)
     scores = evaluate(result.model, three_clips.split("joints_3d"), gaps=(8,), context=10)["8"]
