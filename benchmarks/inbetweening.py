@@ -19,7 +19,9 @@ clips, the profile's ``generate`` settings): frames/s, bone-length drift, foot s
 ground penetration and floating beside the training clips' own, the nearest-neighbour
 distance of generated 30-frame windows to the training windows (beside that of the
 held-out clips' windows: how far real unseen motion is), and diversity: the mean pairwise
-distance of 8 in-betweens of the same held-out key frames with different noise.
+distance of 8 in-betweens of the same held-out key frames with different noise. Speed:
+training time, generation frames/s, and in-betweening frames/s on a batch of 512 gaps of
+30 frames.
 
 ``--set KEY=VALUE`` overrides one field of the ``hallucinate`` section (e.g.
 ``model.kind=rmib``, ``train.adversarial_weight=0.1``; VALUE is YAML). Training time is
@@ -133,6 +135,17 @@ def main() -> None:
             spread[str(gap)] = diversity(model, win[:, :CONTEXT], win[:, CONTEXT + gap], gap,
                                          DIVERSITY_SAMPLES, 1.0, seed=0)
 
+    # In-betweening throughput on a full batch (512 windows, gap 30): one pass of the
+    # transformer against 30 recurrent steps.
+    from posetriplet.hallucinator.inference import inbetween
+
+    win, _ = windows_of(test_seqs, CONTEXT, 30)
+    batch = np.resize(win, (512,) + win.shape[1:])
+    inbetween(model, batch[:8, :CONTEXT], batch[:8, CONTEXT + 30], 30)  # warm-up
+    start = time.perf_counter()
+    inbetween(model, batch[:, :CONTEXT], batch[:, CONTEXT + 30], 30)
+    throughput = 512 * 30 / (time.perf_counter() - start)
+
     start = time.perf_counter()
     generated = hallucinate(model, clips, hc, hc.train.fps)
     gen_seconds = time.perf_counter() - start
@@ -162,6 +175,7 @@ def main() -> None:
         "train_steps": result.steps,
         "train_seconds": result.seconds,
         "train_wall_seconds": train_wall,
+        "inbetween_frames_per_second": throughput,
         "diversity_mm": spread,
         "diversity_samples": DIVERSITY_SAMPLES,
         "generation": {

@@ -144,6 +144,9 @@ class GenerateConfig:
     frames, in the heading frame)."""
     noise: float = 1.0
     """Scale of the model's noise input while generating (0: the deterministic in-between)."""
+    lift_to_ground: bool = True
+    """Lift every generated frame whose lowest joint is below the ground (``z = 0``) onto it
+    (the imitator's humanoid cannot stand in the floor); key frames stay as they are."""
     seed: int = 0
     """Seed of the key-frame draws, yaw, offsets and noise."""
 

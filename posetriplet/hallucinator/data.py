@@ -135,21 +135,26 @@ class WindowSampler:
 
 class DisplacementPool:
     """Root displacements ``(dx, dy)`` over ``interval`` frames, in the heading frame of the
-    first frame, and the heading change, from every clip frame that has one."""
+    first frame, and the heading change, from every clip frame that has one.
+
+    When no clip is longer than ``interval``, the displacements over the longest span there
+    is are scaled up to ``interval`` (``span`` says which span was used)."""
 
     def __init__(self, clips: list[Clip], interval: int):
+        longest = max((len(c.joints) for c in clips), default=0)
+        self.span = min(interval, longest - 1)
         rows = []
-        for clip in clips:
-            if len(clip.joints) <= interval:
+        for clip in clips if self.span >= 1 else []:
+            if len(clip.joints) <= self.span:
                 continue
             j = torch.from_numpy(np.asarray(clip.joints, dtype=np.float64))
-            a, b = j[:-interval], j[interval:]
+            a, b = j[:-self.span], j[self.span:]
             origin, rotation = geometry.heading_frame(a)
             moved = ((b[:, skeleton.ROOT] - origin)[:, None] @ rotation)[:, 0]
             turn = geometry.heading(b) - geometry.heading(a)
             turn = torch.atan2(torch.sin(turn), torch.cos(turn))
             rows.append(torch.stack([moved[:, 0], moved[:, 1], turn], dim=-1).numpy())
-        self.values = np.concatenate(rows) if rows else np.zeros((0, 3))
+        self.values = np.concatenate(rows) * (interval / self.span) if rows else np.zeros((0, 3))
 
     def __len__(self) -> int:
         return len(self.values)

@@ -9,9 +9,10 @@ gets a new key frame every ``key_interval`` frames, and the model fills the fram
   frame's (the mixing that makes new motion);
 - it is placed where the data says a body gets to: a root displacement and heading change
   drawn from the data's own over ``key_interval`` frames (:class:`.data.DisplacementPool`,
-  in the heading frame of the current last frame), plus a uniform yaw jitter and Gaussian
-  offset jitter;
-- its height is its own (so feet on the ground stay on the ground).
+  in the heading frame of the current last frame; scaled up from the longest span there is
+  when every clip is shorter), plus a uniform yaw jitter and Gaussian offset jitter;
+- its height is its own (so feet on the ground stay on the ground); generated frames that
+  dip below the ground are lifted onto it (``lift_to_ground``).
 
 All sequences advance together, one batched model call per key frame. The output records
 where every known frame came from (``attrs["key_frames"]``: per sequence, ``[frame,
@@ -73,8 +74,7 @@ def hallucinate(model, clips: list[Clip], config: HallucinatorConfig, fps: float
             raise InputError(source, "hallucination mixes key frames of different clips, and the motion has one")
     pool = DisplacementPool(clips, g.key_interval)
     if not len(pool):
-        raise InputError(source, f"no clean clip is longer than key_interval ({g.key_interval} frames): "
-                                 "no root displacement to draw")
+        raise InputError(source, "every clean clip is a single frame: no root displacement to draw")
     rng = np.random.default_rng([g.seed, 11])
     noise_generator = torch.Generator().manual_seed(int(np.random.SeedSequence([g.seed, 12]).generate_state(1)[0]))
     n = g.num_sequences
@@ -115,6 +115,8 @@ def hallucinate(model, clips: list[Clip], config: HallucinatorConfig, fps: float
             group_of_last[i] = group
         ctx = np.stack([s[-context:] for s in sequences])
         fill = inbetween(model, ctx, np.stack(keys), gap, g.noise, noise_generator)
+        if g.lift_to_ground:
+            fill[..., 2] -= np.minimum(fill[..., 2].min(axis=-1, keepdims=True), 0.0)
         for i in range(n):
             at = len(sequences[i]) + gap
             sequences[i] = np.concatenate([sequences[i], fill[i], keys[i][None]])

@@ -82,3 +82,13 @@ def test_displacements_of_a_straight_walk_point_forward():
     pool = DisplacementPool(clean_clips(motion_of(x), 30.0), 30)
     assert len(pool) == 30
     assert np.allclose(pool.values, [[1.2, 0.0, 0.0]], atol=1e-5)
+
+
+def test_displacements_from_clips_shorter_than_the_interval_are_scaled_up():
+    t = np.arange(11)
+    x = np.zeros((11, 17, 3), dtype=np.float32)
+    x[:, 4, 1], x[:, 1, 1] = 0.1, -0.1
+    x[..., 0] += (0.04 * t)[:, None]
+    pool = DisplacementPool(clean_clips(motion_of(x), 30.0), 30)
+    assert pool.span == 10 and len(pool) == 1
+    assert np.allclose(pool.values, [[1.2, 0.0, 0.0]], atol=1e-5)

@@ -50,3 +50,17 @@ def test_bad_generation_settings(tiny_model):
         hallucinate(model, clips, tiny_config(generate={"key_interval": 40}), 30.0)
     with pytest.raises(InputError, match="mixes key frames of different clips"):
         hallucinate(model, clips[:1], config, 30.0)
+
+
+def test_generated_frames_are_lifted_onto_the_ground(tiny_model):
+    import dataclasses
+
+    model, config, clips = tiny_model
+    # Clips sunk 20 cm into the floor: key frames stay where they are, fills are lifted.
+    sunk = [dataclasses.replace(c, joints=c.joints - np.float32([0, 0, 0.2])) for c in clips]
+    out = hallucinate(model, sunk, config, 30.0)
+    generated = out.frames["key_frame"] == 0
+    z = out.frames["joints_3d"][..., 2]
+    assert z[~generated].min() < -0.05 and z[generated].min() >= 0.0
+    flat = hallucinate(model, sunk, tiny_config(generate={"lift_to_ground": False}), 30.0)
+    assert flat.frames["joints_3d"][generated][..., 2].min() < 0.0

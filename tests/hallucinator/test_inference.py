@@ -98,3 +98,24 @@ def test_missing_runs():
     x = np.zeros((8, 17, 3))
     x[[0, 3, 4, 7], 2] = np.nan
     assert missing_runs(x) == [(0, 1), (3, 5), (7, 8)]
+
+
+def test_pose_residual_share_zero_keeps_the_base_pose(tiny_model, demo_motion):
+    """With share 0 every joint moves with the learned root: the pose is the interpolation's."""
+    from posetriplet import skeleton
+    from posetriplet.hallucinator.inference import predict
+
+    model, _, _ = tiny_model
+    x = torch.from_numpy(clip(demo_motion, "kick")[None])
+    ctx, target = x[:, :10], x[:, 22]
+    with torch.no_grad():
+        shrunk = predict(model, ctx, target, 12, keep_bone_lengths=False, pose_scale=0.0)
+        full = predict(model, ctx, target, 12, keep_bone_lengths=False, pose_scale=1.0)
+        origin, rotation = geometry.heading_frame(ctx[:, -1])
+        local_ctx = geometry.to_local(ctx, origin, rotation)
+        base = geometry.to_world(geometry.hermite(local_ctx[:, -2], local_ctx[:, -1],
+                                                  geometry.to_local(target, origin, rotation), 12), origin, rotation)
+    rel = lambda p: p - p[..., skeleton.ROOT:skeleton.ROOT + 1, :]  # noqa: E731
+    assert torch.allclose(rel(shrunk), rel(base), atol=1e-5)
+    assert torch.allclose(shrunk[..., skeleton.ROOT, :], full[..., skeleton.ROOT, :], atol=1e-6)
+    assert not torch.allclose(rel(full), rel(base), atol=1e-4)
