@@ -326,9 +326,53 @@ stages:
     - artifacts/round_2/policy.pt
     - artifacts/round_2/imitate.json:
         cache: false
+  hallucinate_r2:
+    cmd: python stages/hallucinate.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr --out artifacts/round_2/hallucinated.zarr
+      --model-out artifacts/round_2/hallucinator.pt --metrics artifacts/round_2/hallucinate.json
+    deps:
+    - stages/hallucinate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/hallucinator
+    - artifacts/round_2/imitated.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_2/hallucinated.zarr
+    - artifacts/round_2/hallucinator.pt
+    - artifacts/round_2/hallucinate.json:
+        cache: false
+  reimitate_r2:
+    cmd: python stages/imitate.py --profile ${profile} --round 2 --reference artifacts/round_2/hallucinated.zarr --init-policy
+      artifacts/round_2/policy.pt --out artifacts/round_2/reimitated.zarr --policy-out artifacts/round_2/reimitate_policy.pt
+      --metrics-out artifacts/round_2/reimitate.json --keep-clean-only
+    deps:
+    - stages/imitate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
+    - artifacts/round_2/hallucinated.zarr
+    - artifacts/round_2/policy.pt
+    params:
+    - profile
+    outs:
+    - artifacts/round_2/reimitated.zarr
+    - artifacts/round_2/reimitate_policy.pt
+    - artifacts/round_2/reimitate.json:
+        cache: false
   project_r2:
-    cmd: python stages/project.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr --real-2d artifacts/data/train_2d.zarr
-      --out artifacts/round_2/pairs.zarr --info artifacts/round_2/project.json
+    cmd: python stages/project.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr artifacts/round_2/reimitated.zarr
+      --real-2d artifacts/data/train_2d.zarr --out artifacts/round_2/pairs.zarr --info artifacts/round_2/project.json
     deps:
     - stages/project.py
     - stages/common.py
@@ -340,6 +384,7 @@ stages:
     - posetriplet/projector
     - posetriplet/views.py
     - artifacts/round_2/imitated.zarr
+    - artifacts/round_2/reimitated.zarr
     - artifacts/data/train_2d.zarr
     params:
     - profile
@@ -398,7 +443,8 @@ stages:
   diagnose_r2:
     cmd: python stages/diagnose.py --profile ${profile} --round 2 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_2/imitated.zarr --imitate-metrics artifacts/round_2/imitate.json --out artifacts/round_2/diagnosis.json
-      --estimated artifacts/round_2/estimated.zarr
+      --estimated artifacts/round_2/estimated.zarr --reimitate-metrics artifacts/round_2/reimitate.json --hallucinate-metrics
+      artifacts/round_2/hallucinate.json
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -413,6 +459,8 @@ stages:
     - artifacts/round_2/imitated.zarr
     - artifacts/round_2/imitate.json
     - artifacts/round_2/estimated.zarr
+    - artifacts/round_2/reimitate.json
+    - artifacts/round_2/hallucinate.json
     params:
     - profile
     outs: []
@@ -462,9 +510,54 @@ stages:
     - artifacts/round_3/policy.pt
     - artifacts/round_3/imitate.json:
         cache: false
+  hallucinate_r3:
+    cmd: python stages/hallucinate.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr --out artifacts/round_3/hallucinated.zarr
+      --model-out artifacts/round_3/hallucinator.pt --metrics artifacts/round_3/hallucinate.json --init artifacts/round_2/hallucinator.pt
+    deps:
+    - stages/hallucinate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/hallucinator
+    - artifacts/round_3/imitated.zarr
+    - artifacts/round_2/hallucinator.pt
+    params:
+    - profile
+    outs:
+    - artifacts/round_3/hallucinated.zarr
+    - artifacts/round_3/hallucinator.pt
+    - artifacts/round_3/hallucinate.json:
+        cache: false
+  reimitate_r3:
+    cmd: python stages/imitate.py --profile ${profile} --round 3 --reference artifacts/round_3/hallucinated.zarr --init-policy
+      artifacts/round_3/policy.pt --out artifacts/round_3/reimitated.zarr --policy-out artifacts/round_3/reimitate_policy.pt
+      --metrics-out artifacts/round_3/reimitate.json --keep-clean-only
+    deps:
+    - stages/imitate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
+    - artifacts/round_3/hallucinated.zarr
+    - artifacts/round_3/policy.pt
+    params:
+    - profile
+    outs:
+    - artifacts/round_3/reimitated.zarr
+    - artifacts/round_3/reimitate_policy.pt
+    - artifacts/round_3/reimitate.json:
+        cache: false
   project_r3:
-    cmd: python stages/project.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr --real-2d artifacts/data/train_2d.zarr
-      --out artifacts/round_3/pairs.zarr --info artifacts/round_3/project.json
+    cmd: python stages/project.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr artifacts/round_3/reimitated.zarr
+      --real-2d artifacts/data/train_2d.zarr --out artifacts/round_3/pairs.zarr --info artifacts/round_3/project.json
     deps:
     - stages/project.py
     - stages/common.py
@@ -476,6 +569,7 @@ stages:
     - posetriplet/projector
     - posetriplet/views.py
     - artifacts/round_3/imitated.zarr
+    - artifacts/round_3/reimitated.zarr
     - artifacts/data/train_2d.zarr
     params:
     - profile
@@ -535,7 +629,8 @@ stages:
   diagnose_r3:
     cmd: python stages/diagnose.py --profile ${profile} --round 3 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_3/imitated.zarr --imitate-metrics artifacts/round_3/imitate.json --out artifacts/round_3/diagnosis.json
-      --estimated artifacts/round_3/estimated.zarr
+      --estimated artifacts/round_3/estimated.zarr --reimitate-metrics artifacts/round_3/reimitate.json --hallucinate-metrics
+      artifacts/round_3/hallucinate.json
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -550,6 +645,8 @@ stages:
     - artifacts/round_3/imitated.zarr
     - artifacts/round_3/imitate.json
     - artifacts/round_3/estimated.zarr
+    - artifacts/round_3/reimitate.json
+    - artifacts/round_3/hallucinate.json
     params:
     - profile
     outs: []

@@ -6,5 +6,5 @@ profile: default
 # hallucinator joins (the paper: 2), and which rounds' pairs each round's estimator trains
 # on (all: every round so far; current: its own).
 rounds: 4
-hallucinate_from: 99
+hallucinate_from: 2
 train_on: all

@@ -1,14 +1,15 @@
-"""The supervised oracle on the demo data: train on the training clips' 3D, test on the test clips' 2D.
+"""The supervised oracle on the demo data: train on the training side's 3D, test on the test side's 2D.
 
-    python benchmarks/estimator_oracle.py [--profile default] [--steps N] [--threads N]
-                                          [--max-minutes M] [--out oracle.pt]
+    python benchmarks/estimator_oracle.py [--profile default] [--split time|clips] [--steps N]
+                                          [--threads N] [--max-minutes M] [--out oracle.pt]
 
 Trains the default estimator (``posetriplet train-supervised``'s library call) on the real
-3D motion of the demo training clips (every clip but walk, run, jump, kick, punch and
-walker_turn_left0), each training window seen by a fresh heuristic random camera, and
-evaluates on the 2D of the six test clips as the ``prepare`` stage views them (same
-camera seed, so the numbers match ``artifacts/data/test.zarr``): MPJPE (P1, root-relative)
-and PA-MPJPE (P2) in millimetres over all test frames, with test-time flip.
+3D motion of the demo's training side, each training window seen by a fresh heuristic random
+camera, and evaluates on the test side's (detector-noisy) 2D as the ``prepare`` stage makes
+it (``formats.demo.demo_views``, so with the profile's split the numbers match
+``artifacts/data/test.zarr`` and the pipeline's ``oracle`` stage): MPJPE (P1, root-relative)
+and PA-MPJPE (P2) in millimetres over all test frames, with test-time flip. ``--split clips``
+holds out whole clips instead (walk, run, jump, kick, punch, walker_turn_left0).
 
 Reports the wall time of training (on this machine, under whatever load it carries: the
 load averages are printed alongside) and the P1/P2 curve of the periodic evaluations.
@@ -26,10 +27,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from posetriplet.camera import CameraSampler  # noqa: E402
 from posetriplet.config import load_config  # noqa: E402
-from posetriplet.formats.demo import load_demo_mocap, split_demo  # noqa: E402
-from posetriplet.views import view_motion  # noqa: E402
+from posetriplet.formats.demo import demo_views  # noqa: E402
 
 
 def world_recovery(model, test, config) -> dict:
@@ -65,6 +64,7 @@ def world_recovery(model, test, config) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--profile", default="default")
+    p.add_argument("--split", choices=("time", "clips"), help="override prepare.split")
     p.add_argument("--steps", type=int, help="override train.steps")
     p.add_argument("--threads", type=int, help="override train.num_threads (0 = torch's default)")
     p.add_argument("--max-minutes", type=float, default=15.0, help="stop training after this long (0 = no limit)")
@@ -77,15 +77,15 @@ def main() -> None:
         train_over["steps"] = args.steps
     if args.threads is not None:
         train_over["num_threads"] = args.threads
-    config = load_config(args.profile, {"train": train_over})
+    overrides = {"train": train_over}
+    if args.split is not None:
+        overrides["prepare"] = {"split": args.split}
+    config = load_config(args.profile, overrides)
 
     from posetriplet.estimator.checkpoint import save_checkpoint
     from posetriplet.estimator.jobs import _settings, train_supervised
 
-    motion = load_demo_mocap(config.prepare.mocap, fps=config.prepare.fps)
-    train, test_3d = split_demo(motion, config.prepare.test_clips)
-    # The prepare stage's test views: the same sampler stream (seed [prepare.seed, 2]).
-    test = view_motion(test_3d, CameraSampler(config.camera, seed=[config.prepare.seed, 2]), 1, keep_3d=True)
+    _, train, test = demo_views(config.prepare)
 
     load_before = os.getloadavg()
     start = time.perf_counter()
@@ -101,6 +101,7 @@ def main() -> None:
     out = {
         "benchmark": "estimator_oracle",
         "profile": args.profile,
+        "split": config.prepare.split,
         "train_clips": sorted(set(train.sources)),
         "test_clips": sorted(set(test.sources)),
         "train_frames": train.num_frames,

@@ -10,6 +10,7 @@ bootstrap: {sequences: 4, seconds: 2.0}
 imitate:
   rollout_envs: 8
   round0_sequences: 4
+  reimitate_frames: 256
 imitator:
   env: {num_threads: 1, max_episode_steps: 60}
   trajectory: {seconds: 3.0}

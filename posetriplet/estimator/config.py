@@ -97,6 +97,12 @@ class TrainConfig:
     bone_length_weight: float = 1.0
     """Weight of the bone-length term on the unlabeled 2D's predictions (metres, against the
     mean bone lengths of the labeled batch)."""
+    novel_view_weight: float = 0.0
+    """Weight of the novel-view realism term (:mod:`posetriplet.estimator.novel_view`): the
+    prediction for real 2D, turned about the vertical, must project to a 2D pose that a
+    discriminator of real 2D poses accepts (0 = off)."""
+    novel_view_lr: float = 1e-4
+    """Adam learning rate of that discriminator."""
     cameras_per_sequence: int = 0
     """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
     heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs)."""

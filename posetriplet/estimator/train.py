@@ -132,7 +132,13 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     bar = tqdm(range(config.steps), desc="train", disable=not progress, mininterval=2.0)
     semi = unlabeled is not None and config.unlabeled_batch_size > 0 and \
         (config.reprojection_weight > 0 or config.bone_length_weight > 0)
-    zero = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "reprojection": 0.0, "bone": 0.0, "n": 0}
+    critic = None
+    if semi and config.novel_view_weight > 0:
+        from .novel_view import NovelViewCritic
+
+        critic = NovelViewCritic(device, seed=config.seed + 7, lr=config.novel_view_lr)
+    zero = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "reprojection": 0.0, "bone": 0.0, "novel_view": 0.0,
+            "critic": 0.0, "n": 0}
     running = dict(zero)
     for step in bar:
         progress_frac = step / max(1, config.steps - 1)
@@ -179,17 +185,24 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
             lengths = bones_of(target_pose.detach()).mean(0)
             l_bone = bone_length_loss(real_pose, lengths)
             loss = loss + config.reprojection_weight * l_reproj + config.bone_length_weight * l_bone
+        l_view = torch.zeros((), device=device)
+        if critic is not None:
+            l_view = critic.generator_loss(real_pose + real_root[:, None])
+            loss = loss + config.novel_view_weight * l_view
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if config.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
         optimizer.step()
+        if critic is not None:
+            running["critic"] += critic.step(centre.detach())
 
         running["loss"] += float(loss.detach())
         running["pose"] += float(l_pose.detach())
         running["trajectory"] += float(l_traj.detach())
         running["reprojection"] += float(l_reproj.detach())
         running["bone"] += float(l_bone.detach())
+        running["novel_view"] += float(l_view.detach())
         running["n"] += 1
         last = step == config.steps - 1
         over_time = config.max_seconds > 0 and time.perf_counter() - start > config.max_seconds

@@ -95,3 +95,36 @@ def split_demo(motion: MotionSet, test_clips=DEMO_TEST_CLIPS) -> tuple[MotionSet
         raise InputError(None, f"test clip(s) not in the mocap: {', '.join(sorted(unknown))}")
     is_test = np.array([s in set(test_clips) for s in motion.sources])
     return motion.select(~is_test), motion.select(is_test)
+
+
+def demo_views(config) -> tuple[MotionSet, MotionSet, MotionSet]:
+    """The demo data set as the pipeline sees it, from a :class:`posetriplet.config.PrepareConfig`:
+    ``(unlabeled, hidden, test)``.
+
+    Every clip is split (``config.split``), placed in the studio rig (``config.rig``) and
+    seen by each of its cameras through the detector noise model (``config.detector``).
+    ``unlabeled`` holds what a detector's output holds (2D keypoints, confidences,
+    intrinsics); ``hidden`` the same sequences' 3D and extrinsics (evaluation only); ``test``
+    the test pieces' noisy 2D beside their 3D ground truth.
+    """
+    from ..camera import studio_rig
+    from ..views import view_motion_in_rig
+
+    motion = load_demo_mocap(config.mocap, fps=config.fps)
+    if config.split == "time":
+        train, test = split_demo_in_time(motion, config.train_fraction)
+    elif config.split == "clips":
+        train, test = split_demo(motion, config.test_clips)
+    else:
+        raise InputError("prepare.split", f"unknown split {config.split!r}; known: time, clips")
+    cameras = studio_rig(config.rig)
+    # Separate streams, so the test views do not change when the training side does.
+    unlabeled, hidden = view_motion_in_rig(train, cameras, np.random.default_rng([config.seed, 1]),
+                                           max_offset=config.placement_offset, detector=config.detector)
+    test_2d, test_truth = view_motion_in_rig(test, cameras, np.random.default_rng([config.seed, 2]),
+                                             max_offset=config.placement_offset, detector=config.detector)
+    frames = {**test_2d.frames, "joints_3d": test_truth.frames["joints_3d"],
+              "joints_3d_camera": test_truth.frames["joints_3d_camera"]}
+    test = MotionSet(test_2d.names, test_2d.lengths, frames, {**test_2d.sequences, **test_truth.sequences},
+                     test_2d.sources, test_2d.fps, test_2d.attrs)
+    return unlabeled, hidden, test

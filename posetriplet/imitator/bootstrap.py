@@ -6,8 +6,12 @@ minutes cannot discover a gait, and a humanoid that only glides teaches the esti
 pose. So round 0 gives the imitator something to track: kinematic motion generated from a
 few hand-set rules in the humanoid's joint space, which the imitator then makes physical.
 
-Each sequence is built on a random root path (:func:`.trajectories.random_root_path`) from
-three layers of hinge angles, clipped to the humanoid's joint ranges:
+Each sequence belongs to one family — upright (the rest), bending over
+(``bend_probability``), on the floor (``floor_probability``: lying prone, supine or on the
+side, or crawling on hands and knees) or tumbling through any orientation
+(``tumble_probability``: rolls, flips) — and is built on a random root path
+(:func:`.trajectories.random_root_path`, slow for the floor families) from three layers of
+hinge angles, clipped to the humanoid's joint ranges:
 
 - **gait**: a walking cycle whose frequency and amplitude follow the path speed (hips
   swing in antiphase, knees flex in the swing phase, arms swing against the legs, the
@@ -18,8 +22,9 @@ three layers of hinge angles, clipped to the humanoid's joint ranges:
 - **crouching**: a per-sequence crouch level, itself moving between keys, flexes both hips
   and knees together (squats, lunges) and leans the trunk forward.
 
-The root follows the path's heading with a small random lean; its height is whatever puts
-the lower foot on the floor in every frame. Nothing here is fitted to any data: the
+The root follows the path's heading with a small random lean (or the family's pitch and
+roll, moving between keys); its height is whatever puts the lowest body point on the floor in
+every frame (a foot's sole, or any other joint with a body's thickness of clearance). Nothing here is fitted to any data: the
 angles are anatomical rules of thumb (degrees in :data:`GESTURES`), documented here.
 """
 
@@ -68,13 +73,28 @@ def _hinge_table(humanoid: Humanoid):
     return out
 
 
+FAMILIES = ("upright", "bend", "floor", "tumble")
+#: Clearance of a joint above the floor when it is the lowest point (a body's half thickness).
+JOINT_CLEARANCE = 0.06
+
+
+def pick_family(config: BootstrapConfig, rng: np.random.Generator) -> str:
+    weights = np.array([0.0, config.bend_probability, config.floor_probability, config.tumble_probability])
+    weights[0] = max(0.0, 1.0 - weights[1:].sum())
+    return str(rng.choice(FAMILIES, p=weights / weights.sum()))
+
+
 def procedural_qpos(humanoid: Humanoid, config: BootstrapConfig, trajectory: TrajectoryConfig, fps: float,
-                    rng: np.random.Generator) -> np.ndarray:
-    """One sequence of ``qpos`` ``(T, nq)`` (module docstring)."""
+                    rng: np.random.Generator, family: str | None = None) -> np.ndarray:
+    """One sequence of ``qpos`` ``(T, nq)`` of ``family`` (default: drawn; module docstring)."""
     T = int(round(config.seconds * fps)) + 1
     t = np.arange(T) / fps
-    still = rng.random() < config.still_probability
-    path_cfg = trajectory if not still else TrajectoryConfig(**{**trajectory.__dict__, "speed_range": (0.0, 0.25)})
+    family = family or pick_family(config, rng)
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; known: {', '.join(FAMILIES)}")
+    still = family != "upright" or rng.random() < config.still_probability
+    slow = (0.0, 0.5) if family == "floor" else (0.0, 0.25)
+    path_cfg = trajectory if not still else TrajectoryConfig(**{**trajectory.__dict__, "speed_range": slow})
     path = random_root_path(rng, path_cfg, fps, num_frames=T)
     speed = np.linalg.norm(path.velocity, axis=-1)
     table = _hinge_table(humanoid)
@@ -100,7 +120,7 @@ def procedural_qpos(humanoid: Humanoid, config: BootstrapConfig, trajectory: Tra
         q[:, index[f"{side}_upper_arm_y"]] += arm_amp * np.sin(p)
     q[:, index["abdomen_y"]] += 0.06 * speed
 
-    if rng.random() < config.crouch_probability:
+    if family == "upright" and rng.random() < config.crouch_probability:
         crouch = config.max_crouch * np.clip(_keyed(rng, t, (1.0, 2.5), 1)[:, 0] + 0.3, 0.0, 1.0)
         for side in ("r", "l"):
             q[:, index[f"{side}_thigh_y"]] -= 80 * deg * crouch
@@ -108,16 +128,46 @@ def procedural_qpos(humanoid: Humanoid, config: BootstrapConfig, trajectory: Tra
             q[:, index[f"{side}_foot_y"]] -= 25 * deg * crouch
         q[:, index["abdomen_y"]] += 30 * deg * crouch
 
+    lean = np.deg2rad(config.lean_deg) * _keyed(rng, t, (1.0, 3.0), 2)
+    pitch, roll = lean[:, 0], lean[:, 1]
+    if family == "bend":
+        # Bend from the hips: the pelvis pitches forward, the thighs swing forward relative to it
+        # (negative y) to stay under the body.
+        bend = np.deg2rad(100.0) * np.clip(_keyed(rng, t, (1.0, 2.5), 1)[:, 0] + 0.5, 0.0, 1.0)
+        pitch = pitch + bend
+        keep = rng.uniform(0.75, 1.0)
+        for side in ("r", "l"):
+            q[:, index[f"{side}_thigh_y"]] -= keep * bend
+    elif family == "floor":
+        pose = str(rng.choice(("prone", "supine", "side", "crawl")))
+        wobble = np.deg2rad(15.0) * _keyed(rng, t, (1.0, 3.0), 2)
+        pitch = {"prone": np.pi / 2, "supine": -np.pi / 2, "side": 0.0, "crawl": np.pi / 2}[pose] + wobble[:, 0]
+        roll = (np.pi / 2 * rng.choice((-1.0, 1.0)) if pose == "side" else 0.0) + wobble[:, 1]
+        if pose == "crawl":
+            # Hands and knees: thighs and upper arms point down at the floor, shins lie on it.
+            crawl_phase = 2 * np.pi * np.cumsum(0.4 + 0.8 * speed) / fps
+            for side, shift in (("r", 0.0), ("l", np.pi)):
+                swing = 0.3 * np.sin(crawl_phase + shift) * fade
+                q[:, index[f"{side}_thigh_y"]] += -np.pi / 2 + swing
+                q[:, index[f"{side}_shin_y"]] += np.pi / 2 - GESTURES["shin"]["y"][0] * deg
+                q[:, index[f"{side}_upper_arm_y"]] += -np.pi / 2 - GESTURES["upper_arm"]["y"][0] * deg - swing
+                q[:, index[f"{side}_forearm_y"]] -= GESTURES["forearm"]["y"][0] * deg
+    elif family == "tumble":
+        turns = rng.uniform(0.3, 1.5)
+        pitch = pitch + 2 * np.pi * turns * _keyed(rng, t, (1.5, 3.0), 1)[:, 0]
+        roll = roll + np.deg2rad(60.0) * _keyed(rng, t, (1.0, 3.0), 1)[:, 0]
+
     q = np.clip(q, humanoid.hinge_range[:, 0], humanoid.hinge_range[:, 1])
     qpos = np.zeros((T, humanoid.nq))
     qpos[:, 7:] = q
     qpos[:, 0:2] = path.position
-    lean = np.deg2rad(config.lean_deg) * _keyed(rng, t, (1.0, 3.0), 2)
-    qpos[:, 3:7] = _quaternion(path.heading, lean[:, 0], lean[:, 1])
-    # Lower foot on the floor: the humanoid's ankle sits ankle_height above its sole.
+    qpos[:, 3:7] = _quaternion(path.heading, pitch, roll)
+    # Lowest body point on the floor: the ankle sits ankle_height above its sole, any other
+    # joint a body's thickness above the floor.
     joints = humanoid.forward_kinematics(qpos)
-    lowest = joints[:, list(skeleton.FEET), 2].min(axis=1)
-    qpos[:, 2] = humanoid.config.ankle_height - lowest
+    clearance = np.full(skeleton.NUM_JOINTS, JOINT_CLEARANCE)
+    clearance[list(skeleton.FEET)] = humanoid.config.ankle_height
+    qpos[:, 2] = (clearance - joints[..., 2]).max(axis=1)
     return qpos
 
 
@@ -138,8 +188,9 @@ def bootstrap_motion(humanoid: Humanoid, config: BootstrapConfig, trajectory: Tr
     rng = np.random.default_rng([config.seed, 21])
     names, frames = [], []
     for i in range(config.sequences):
-        qpos = procedural_qpos(humanoid, config, trajectory, fps, rng)
-        names.append(f"bootstrap_{i:04d}")
+        family = pick_family(config, rng)
+        qpos = procedural_qpos(humanoid, config, trajectory, fps, rng, family)
+        names.append(f"bootstrap_{i:04d}_{family}")
         frames.append({"joints_3d": humanoid.forward_kinematics(qpos).astype(np.float32), "qpos": qpos})
     return MotionSet.from_sequences(names, frames, per_sequence={"fps": np.full(len(names), float(fps))},
                                     fps=float(fps), attrs={"bootstrap": True})

@@ -17,6 +17,7 @@ attributes, which is what BVH export rebuilds), the trained model, and a JSON-ab
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,6 +133,10 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
     def make_env(num_envs, env_seed):
         return BatchedImitationEnv(references, sim, num_envs, seed=env_seed, humanoid=humanoid, mode="train")
 
+    if keep_clean_only and config.imitate.reimitate_frames is not None:
+        # Re-imitation: the warm policy only adapts to the hallucinated motion.
+        budget = dataclasses.replace(config.ppo.budget, total_frames=config.imitate.reimitate_frames)
+        config = dataclasses.replace(config, ppo=dataclasses.replace(config.ppo, budget=budget))
     training = None
     if config.ppo.budget.total_frames > 0:
         training = train_ppo(make_env, config.ppo, seed=seed, device=device, init=init_policy,

@@ -151,6 +151,9 @@ class ImitateConfig:
     """Simulations stepped together in the deterministic rollout of the references."""
     keep_clean_only: bool = False
     """Keep only sequences rolled out with zero terminations (for re-imitating hallucinated motion)."""
+    reimitate_frames: int | None = None
+    """PPO frames of a re-imitation (``keep_clean_only``) run instead of ``ppo.budget.total_frames``
+    (``None``: the same budget): the warm policy only adapts to the hallucinated motion."""
     round0_sequences: int = 64
     """Round 0: random root paths rolled out into the store."""
     round0_min_frames: int = 30

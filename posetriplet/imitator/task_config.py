@@ -49,7 +49,13 @@ class BootstrapConfig:
     still_probability: float = 0.25
     """Share of sequences that stay roughly in place (gestures only, no gait)."""
     lean_deg: float = 4.0
-    """Standard deviation of the root's random pitch and roll, degrees."""
+    """Standard deviation of the upright root's random pitch and roll, degrees."""
+    bend_probability: float = 0.15
+    """Share of sequences that bend over from the hips (root pitched up to 100 degrees)."""
+    floor_probability: float = 0.2
+    """Share of sequences on the floor: lying (prone, supine, on the side) or crawling."""
+    tumble_probability: float = 0.1
+    """Share of sequences whose root turns through any orientation (rolls, flips, handstands)."""
     seed: int = 0
     """Seed of everything random here."""
 

@@ -217,7 +217,10 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         motion_paths = [motion_paths]
     pieces, cut = [], {}
     for i, path in enumerate(motion_paths):
-        motion = read_store(path, fields=["joints_3d"] + (["fail_safe"] if "fail_safe" in _fields(path) else []))
+        available = _fields(path)
+        if "joints_3d" not in available:
+            raise InputError(path, "no joints_3d (world-frame 3D motion) to project")
+        motion = read_store(path, fields=["joints_3d"] + (["fail_safe"] if "fail_safe" in available else []))
         motion, cut[str(path)] = simulated_segments(motion, config.project.min_segment_frames,
                                                     config.project.fail_safe_margin)
         if len(motion_paths) > 1:

@@ -94,3 +94,57 @@ def test_checkpoint_round_trip(tmp_path, walk):
 def test_pair_sampler_needs_camera_frame_targets(walk):
     with pytest.raises(InputError, match="joints_3d_camera"):
         WindowSampler.from_motion(walk, 9, source="pairs.zarr")
+
+
+def test_reprojection_loss_is_zero_on_the_rays_and_masked_by_confidence():
+    from posetriplet.estimator.train import reprojection_loss
+
+    joints = torch.tensor(np.random.default_rng(0).uniform([-1, -1, 4], [1, 1, 6], (3, 17, 3)), dtype=torch.float32)
+    slopes = joints[..., :2] / joints[..., 2:]
+    confidence = torch.ones(3, 17)
+    assert float(reprojection_loss(joints, slopes, confidence)) < 1e-6
+    off = slopes.clone()
+    off[:, 4, 0] += 0.01  # one joint 1/100 of a ray slope off: ~5 cm at 5 m
+    loss = float(reprojection_loss(joints, off, confidence))
+    expected = float((0.01 * joints[:, 0, 2]).sum() / 51)
+    assert loss == pytest.approx(expected, rel=1e-4)
+    masked = confidence.clone()
+    masked[:, 4] = 0.0
+    assert float(reprojection_loss(joints, off, masked)) < 1e-6
+
+
+def test_novel_views_turn_about_the_vertical_through_the_root():
+    from posetriplet.estimator.novel_view import PoseDiscriminator, normalize_pose_2d, turn_about_vertical
+
+    rng = np.random.default_rng(1)
+    joints = torch.tensor(rng.normal([0, 0, 5], 0.3, (4, 17, 3)), dtype=torch.float32)
+    turned = turn_about_vertical(joints, torch.full((4,), np.pi / 3))
+    torch.testing.assert_close(turned[:, 0], joints[:, 0])
+    torch.testing.assert_close(torch.linalg.norm(turned - turned[:, :1], dim=-1),
+                               torch.linalg.norm(joints - joints[:, :1], dim=-1))
+    torch.testing.assert_close(turned[..., 1], joints[..., 1])  # heights are kept
+    half = turn_about_vertical(joints, torch.full((4,), np.pi))
+    torch.testing.assert_close(half[..., 0] - half[:, :1, 0], -(joints[..., 0] - joints[:, :1, 0]))
+    flat = normalize_pose_2d(joints[..., :2] / joints[..., 2:])
+    assert flat.shape == (4, 34)
+    torch.testing.assert_close(normalize_pose_2d(3.0 * (joints[..., :2] / joints[..., 2:]) + 0.2), flat)
+    assert PoseDiscriminator(16)(joints[..., :2]).shape == (4,)
+
+
+def test_semi_supervised_training_logs_and_lowers_its_terms(walk):
+    from posetriplet.estimator.data import UnlabeledWindowSampler
+    from posetriplet.views import view_motion
+    from posetriplet.camera import CameraSampler
+
+    est = EstimatorConfig(filter_widths=(3, 3), channels=32)
+    cfg = TrainConfig(steps=40, batch_size=32, lr=3e-3, seed=0, decay_every=10, num_threads=1,
+                      unlabeled_batch_size=16, novel_view_weight=0.1)
+    real = view_motion(walk, CameraSampler(seed=3), 1, keep_3d=False)
+    model = build_model(est, ProjectedWindowSampler.from_motion(walk, 9, seed=[0, 1]), 0)
+    result = train(model, ProjectedWindowSampler.from_motion(walk, 9, seed=[0, 2]), cfg, progress=False,
+                   log_every=10, unlabeled=UnlabeledWindowSampler.from_motion(real, 9, seed=4))
+    first, last = result.history[0], result.history[-1]
+    for key in ("loss_reprojection", "loss_bone", "loss_novel_view", "loss_critic"):
+        assert key in last and np.isfinite(last[key]) and first[key] > 0
+    assert last["loss_reprojection"] < first["loss_reprojection"]
+    assert last["loss_bone"] < first["loss_bone"]

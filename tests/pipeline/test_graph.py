@@ -38,3 +38,30 @@ def test_round_dir_rejects_negative_rounds():
     except ValueError:
         return
     raise AssertionError("negative round accepted")
+
+
+def test_rounds_follow_the_layout():
+    layout = graph.Layout(rounds=4, hallucinate_from=2, train_on="all")
+    names = [s.name for s in graph.stages(layout)]
+    assert names[:2] == ["prepare", "bootstrap"]
+    assert "estimate_r0" not in names and "hallucinate_r1" not in names
+    for k in (2, 3):
+        assert {f"hallucinate_r{k}", f"reimitate_r{k}"} <= set(names)
+    by_name = {s.name: s for s in graph.stages(layout)}
+    assert by_name["imitate_r0"].args["reference"] == str(paths.bootstrap())
+    assert by_name["project_r2"].args["motion"].split() == [str(paths.imitated(2)), str(paths.reimitated(2))]
+    assert by_name["train_r3"].args["pairs"].split() == [str(paths.pairs(j)) for j in range(4)]
+    assert "init" in by_name["hallucinate_r3"].args and "init" not in by_name["hallucinate_r2"].args
+    assert "keep-clean-only" in by_name["reimitate_r2"].cmd
+    current = {s.name: s for s in graph.stages(graph.Layout(rounds=2, hallucinate_from=1, train_on="current"))}
+    assert current["train_r1"].args["pairs"] == str(paths.pairs(1))
+    assert "hallucinate_r1" in current
+
+
+def test_bad_layouts_are_refused():
+    import pytest
+
+    with pytest.raises(ValueError, match="at least one round"):
+        graph.Layout(rounds=0)
+    with pytest.raises(ValueError, match="train_on"):
+        graph.Layout(train_on="some")
