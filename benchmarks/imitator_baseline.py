@@ -4,8 +4,10 @@ Also counts simulation blow-ups under random actions at each rate (the stability
 half of choosing the timestep). Plays each clip once in rollout mode (fail-safe resets, terminations counted) with
 :class:`posetriplet.imitator.baseline.BaselinePolicy`, at one or more physics
 timesteps (the control rate stays 30 Hz; substeps = 1 / (30 * timestep)), and with
-PD tracking alone (no root wrench) for contrast. Per clip: global MPJPE (mm) of the
-simulated joints against the retargeted reference, the fail-safe termination count,
+PD tracking alone (no root wrench) for contrast, on the humanoid fitted to the demo clips
+(``Humanoid.from_motion``). Per clip: global MPJPE (mm) of the simulated joints (on fail-safe
+frames: the state that failed, before the reset) against the retargeted reference, the
+fail-safe termination count and share of frames,
 and the mean residual root force (N and body weights). The next issue's learned policy
 must beat these numbers.
 
@@ -52,10 +54,11 @@ def evaluate(refs, config, humanoid, policy_kind: str) -> dict:
     active = nxt["info", "active"].numpy()            # (N, steps)
     seq = nxt["info", "sequence"].numpy()
     frame = nxt["info", "frame"].numpy()
-    joints = nxt["info", "joints"].numpy().astype(np.float64)
+    # The state each step reached, before any fail-safe reset (NaN where it diverged).
+    reached = nxt["info", "pre_reset_joints"].numpy().astype(np.float64)
     fail = nxt["info", "fail_safe"].numpy()
     ref = env.bank.joints[env.bank.index(seq, frame)]
-    err = np.linalg.norm(joints - ref, axis=-1).mean(-1)
+    err = np.linalg.norm(reached - ref, axis=-1).mean(-1)
     force = np.linalg.norm(roll["action"][..., env.task.num_hinges:env.task.num_hinges + 3].numpy()
                            * env.task.wrench_scale[:3], axis=-1)
     # Frames that began a new (or no) clip are not part of this clip's playback.
@@ -64,10 +67,11 @@ def evaluate(refs, config, humanoid, policy_kind: str) -> dict:
     result = {}
     for i, r in enumerate(refs):
         mine = valid & (seq == i)
-        tracked = mine & ~fail  # a fail-safe frame is the reference itself: counted, not averaged
+        tracked = mine & np.isfinite(err)  # fail-safe frames count with the state that failed
         result[r.name] = {
             "mpjpe_mm": round(1000 * float(err[tracked].mean()), 1) if tracked.any() else None,
             "terminations": int(env.terminations[i]),
+            "fail_safe_share": round(float(fail[mine].mean()), 3),
             "diverged": int(env.diverged[i]),
             "frames": int(len(r)),
             "mean_root_force_N": round(float(force[mine].mean()), 1),
@@ -104,7 +108,9 @@ def main():
         config = dataclasses.replace(
             base, humanoid=dataclasses.replace(base.humanoid, timestep=1.0 / rate),
             env=dataclasses.replace(base.env, substeps=rate // 30, num_threads=1))
-        humanoid = Humanoid(None, config.humanoid)
+        # Clean mocap comes with its subject: the humanoid fitted to the demo clips.
+        humanoid = Humanoid.from_motion([data[c].astype(np.float64) for c in data["clip_names"]],
+                                        config.humanoid)
         refs = [reference_from_joints(data[c], float(fps[c]), humanoid, 30.0, c) for c in args.clips]
         all_refs = [reference_from_joints(data[c], float(fps[c]), humanoid, 30.0, str(c)) for c in data["clip_names"]]
         out.setdefault("random_action_divergences", {})[f"{rate}Hz"] = d = random_action_divergences(

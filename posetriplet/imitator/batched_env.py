@@ -40,6 +40,10 @@ key                   shape, dtype    meaning
 ``("info", "fail_safe")`` (N,) bool      rollout mode: the state was re-initialised
                                       from the reference this step (one termination
                                       counted for the sequence)
+``("info", "pre_reset_joints")`` (N, 17, 3) f32  the simulated joints this step reached
+                                      *before* any reset: equal to ``joints`` except
+                                      on fail-safe frames (there: the state that
+                                      failed) and NaN where the simulation diverged
 ``("info", "diverged")`` (N,) bool       the simulation blew up (NaN, MuJoCo warning,
                                       absurd speed) this step and was reset
 ``("info", "active")``   (N,) bool       rollout mode: False once the env has no clip
@@ -161,6 +165,7 @@ class BatchedImitationEnv(EnvBase):
             sequence=Unbounded((N,), dtype=torch.int64, device=dev),
             frame=Unbounded((N,), dtype=torch.int64, device=dev),
             fail_safe=Categorical(2, (N,), dtype=torch.bool, device=dev),
+            pre_reset_joints=Unbounded((N, skeleton.NUM_JOINTS, 3), dtype=torch.float32, device=dev),
             diverged=Categorical(2, (N,), dtype=torch.bool, device=dev),
             active=Categorical(2, (N,), dtype=torch.bool, device=dev),
             reward_terms=Unbounded((N, len(TERM_NAMES)), dtype=torch.float32, device=dev),
@@ -268,6 +273,10 @@ class BatchedImitationEnv(EnvBase):
         self.steps += 1
         qpos, qvel, joints = self._qpos, self._qvel, self._joints()
         failed |= task.unstable(qpos, qvel, joints, self.prev_joints)
+        # What the simulation reached, before any reset overwrites it: a fail-safe frame's
+        # tracking error is measured on this state, not on the reference it is reset to.
+        reached = joints.copy()
+        reached[failed] = np.nan
         if failed.any():
             ids = np.flatnonzero(failed)
             self.num_diverged += len(ids)
@@ -295,15 +304,18 @@ class BatchedImitationEnv(EnvBase):
             truncated = (last | (self.steps >= self.config.env.max_episode_steps)) & ~terminated
         self.prev_joints = joints.copy()
         self._obs = task.observe(qpos, qvel, joints, self.seq, self.frame)
-        return self._output(self._obs, reward, terms, terminated, truncated, failed, fail_safe)
+        return self._output(self._obs, reward, terms, terminated, truncated, failed, fail_safe, reached)
 
-    def _output(self, obs, reward, terms, terminated, truncated, diverged, fail_safe, reset=False):
+    def _output(self, obs, reward, terms, terminated, truncated, diverged, fail_safe, reached=None,
+                reset=False):
         N, dev = self.num_envs, self.device
         def f32(x):  # numpy casts faster than torch.as_tensor(dtype=...)
             return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(dev)
         done = terminated | truncated
+        joints = self._joints()
         info = TensorDict({
-            "joints": f32(self._joints()),
+            "joints": f32(joints),
+            "pre_reset_joints": f32(joints if reached is None else reached),
             "qpos": torch.from_numpy(self._qpos.copy()).to(dev),
             "qvel": torch.from_numpy(self._qvel.copy()).to(dev),
             "sequence": torch.as_tensor(np.where(self.round0, -1, self.seq), device=dev),

@@ -81,40 +81,74 @@ def _body_weight(env) -> float:
     return float(env.humanoid.total_mass * env.humanoid.gravity)
 
 
+def tracking_errors(joints, ref_joints, fail_safe=None, reached=None):
+    """Per-frame tracking error inputs of one clip: the simulated joints each frame *reached*
+    and the mask of frames that count.
+
+    Frame 0 is the reference state itself and never counts. A fail-safe frame counts with the
+    state that failed (``reached``, before the reset to the reference), not with the reference
+    copy stored there: averaging reference copies made a clip that failed every step report an
+    error of about 0. Frames whose reached state is not finite (a diverged simulation) do not
+    count; a clip with no counted frame has a NaN error. Without ``reached``, fail-safe frames
+    are left out (the error before each reset is unknown).
+    """
+    joints = np.asarray(joints, dtype=np.float64)
+    fail_safe = np.zeros(len(joints), dtype=bool) if fail_safe is None else np.asarray(fail_safe, dtype=bool)
+    state = joints.copy()
+    counted = np.ones(len(joints), dtype=bool)
+    counted[0] = False
+    if reached is None:
+        counted &= ~fail_safe
+    else:
+        state[fail_safe] = np.asarray(reached, dtype=np.float64)[fail_safe]
+        counted &= np.isfinite(state).all(axis=(-1, -2))
+    return state, counted
+
+
 def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminations, diverged,
-            body_weight, fail_safe=None, extra_frames=None, extra_sequences=None, attrs=None) -> Rollout:
+            body_weight, fail_safe=None, extra_frames=None, extra_sequences=None, attrs=None,
+            reached=None) -> Rollout:
     if fail_safe is None:
         fail_safe = [np.zeros(len(j), dtype=bool) for j in joints]
-    keep, per_sequence, dropped = [], [], []
+    keep, per_sequence, dropped, untracked, evaluated = [], [], [], [], []
     for s, name in enumerate(names):
         arrays = [joints[s], qpos[s], qvel[s], wrench[s], reward[s]]
         if not all(np.isfinite(a).all() for a in arrays):
             dropped.append(name)
             continue
-        keep.append(s)
         force = np.linalg.norm(wrench[s][1:, :3], axis=-1)
-        # Frame 0 and fail-safe frames are the reference itself: counted as terminations, not
-        # averaged into the tracking error.
-        tracked = np.ones(len(joints[s]), dtype=bool)
-        tracked[0] = False
-        tracked &= ~np.asarray(fail_safe[s], dtype=bool)
-        if not tracked.any():
-            tracked[:] = True
-        error = np.linalg.norm(joints[s] - ref_joints[s], axis=-1)[tracked]
+        state, tracked = tracking_errors(joints[s], ref_joints[s], fail_safe[s],
+                                         None if reached is None else reached[s])
+        ref = np.asarray(ref_joints[s], dtype=np.float64)
+        nan = float("nan")
+        fail_share = float(np.asarray(fail_safe[s], dtype=bool)[1:].mean()) if len(joints[s]) > 1 else 0.0
         record = {
             "name": name, "frames": int(len(joints[s])), "terminations": int(terminations[s]),
             "diverged": int(diverged[s]),
-            "tracking_mpjpe": float(error.mean()),
-            "tracking_mpjpe_root_relative": float(metrics.mpjpe(metrics.root_relative(joints[s][tracked]),
-                                                                metrics.root_relative(ref_joints[s][tracked]))),
+            "tracking_mpjpe": float(np.linalg.norm(state[tracked] - ref[tracked], axis=-1).mean())
+            if tracked.any() else nan,
+            "tracking_mpjpe_root_relative": float(metrics.mpjpe(metrics.root_relative(state[tracked]),
+                                                                metrics.root_relative(ref[tracked])))
+            if tracked.any() else nan,
+            "fail_safe_share": fail_share,
             "residual_force": float(force.mean()) if len(force) else 0.0,
             "residual_force_body_weights": float(force.mean() / body_weight) if len(force) else 0.0,
             "reward": float(reward[s][1:].mean()) if len(reward[s]) > 1 else float("nan"),
             **physics_metrics(joints[s], fps),
             **{f"reference_{k}": v for k, v in physics_metrics(ref_joints[s], fps).items()},
         }
+        evaluated.append(record)
+        if not tracked.any():
+            # Not one simulated state to measure (every step diverged): its frames are all
+            # reference copies. Counted in the summary (terminations), kept out of the store,
+            # which holds no NaN.
+            untracked.append(name)
+            continue
+        keep.append(s)
         per_sequence.append(record)
     if not keep:
+        if untracked:
+            raise ValueError(f"no rolled-out sequence has a simulated frame ({', '.join(untracked[:5])})")
         if dropped:
             raise FloatingPointError(f"every rolled-out sequence held non-finite values ({', '.join(dropped[:5])})")
         raise ValueError("no rolled-out sequence to keep (in round 0: every humanoid fell before "
@@ -136,26 +170,31 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
         "terminations": np.array([terminations[s] for s in keep], dtype=np.int64),
         "diverged": np.array([diverged[s] for s in keep], dtype=np.int64),
         **{f"{k}": np.array([r[k] for r in per_sequence], dtype=np.float64)
-           for k in ("tracking_mpjpe", "residual_force", "foot_skating", "ground_penetration", "jitter")},
+           for k in ("tracking_mpjpe", "residual_force", "foot_skating", "ground_penetration", "jitter",
+                     "fail_safe_share")},
     }
     for k, v in (extra_sequences or {}).items():
         per_seq[k] = np.asarray([v[s] for s in keep])
     motion = MotionSet.from_sequences([names[s] for s in keep], sequences, per_sequence=per_seq,
                                       fps=float(fps), attrs=attrs or {})
     total_frames = int(motion.num_frames)
-    weights = motion.lengths.astype(np.float64)
+    # Termination counts and frame-weighted means over every clip that was measured, the
+    # untracked ones included (leaving out the worst clips would flatter the imitator).
+    weights = np.array([r["frames"] for r in evaluated], dtype=np.float64)
+    terms = np.array([r["terminations"] for r in evaluated], dtype=np.int64)
     summary = {
         "sequences": len(keep), "frames": total_frames, "dropped_non_finite": dropped,
-        "zero_termination_share": float(np.mean(per_seq["terminations"] == 0)),
-        "terminations": int(per_seq["terminations"].sum()),
-        "diverged": int(per_seq["diverged"].sum()),
-        "falls_per_minute": float(per_seq["terminations"].sum() / (total_frames / fps / 60.0)),
+        "untracked": untracked,
+        "zero_termination_share": float(np.mean(terms == 0)),
+        "terminations": int(terms.sum()),
+        "diverged": int(sum(r["diverged"] for r in evaluated)),
+        "falls_per_minute": float(terms.sum() / (weights.sum() / fps / 60.0)),
     }
-    for k in ("tracking_mpjpe", "tracking_mpjpe_root_relative", "residual_force",
+    for k in ("tracking_mpjpe", "tracking_mpjpe_root_relative", "fail_safe_share", "residual_force",
               "residual_force_body_weights", "reward", "foot_skating", "ground_penetration", "floating",
               "jitter", "reference_foot_skating", "reference_ground_penetration", "reference_floating",
               "reference_jitter"):
-        values = np.array([r[k] for r in per_sequence], dtype=np.float64)
+        values = np.array([r[k] for r in evaluated], dtype=np.float64)
         ok = np.isfinite(values)
         summary[k] = float(np.average(values[ok], weights=weights[ok])) if ok.any() else float("nan")
     return Rollout(motion, summary, per_sequence)
@@ -185,13 +224,14 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
     wrench = [np.zeros((n, 6)) for n in lengths]
     reward = [np.zeros(n) for n in lengths]
     fail_safe = [np.zeros(n, dtype=bool) for n in lengths]
+    reached = [np.full((n, J, 3), np.nan) for n in lengths]
 
     def record(td, mask, action=None, rew=None):
         info = td["info"]
         seq, frame = info["sequence"].numpy(), info["frame"].numpy()
         ids = np.flatnonzero(mask & info["active"].numpy())
         j, q, v = info["joints"].numpy(), info["qpos"].numpy(), info["qvel"].numpy()
-        reset = info["fail_safe"].numpy()
+        reset, before = info["fail_safe"].numpy(), info["pre_reset_joints"].numpy()
         w = _wrench_of(env, action) if action is not None else None
         for i in ids:
             s, f = int(seq[i]), int(frame[i])
@@ -200,6 +240,7 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
             joints[s][f], qpos[s][f], qvel[s][f] = j[i], q[i], v[i]
             if w is not None:
                 wrench[s][f], reward[s][f], fail_safe[s][f] = w[i], rew[i], reset[i]
+                reached[s][f] = before[i]
 
     started = time.perf_counter()
     bar = tqdm(total=sum(lengths), unit="frame", desc="rollout", disable=not progress, mininterval=1.0)
@@ -220,7 +261,7 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
     names = [r.name for r in references]
     ref_joints = [np.asarray(r.joints) for r in references]
     result = _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, env.terminations.copy(),
-                     env.diverged.copy(), _body_weight(env), fail_safe=fail_safe)
+                     env.diverged.copy(), _body_weight(env), fail_safe=fail_safe, reached=reached)
     result.summary["seconds"] = time.perf_counter() - started
     result.summary["incomplete"] = missing
     return result

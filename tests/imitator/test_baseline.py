@@ -4,14 +4,24 @@ import torch
 from posetriplet.imitator.baseline import BaselinePolicy
 from posetriplet.imitator.batched_env import BatchedImitationEnv
 
+#: Mean residual root force of the baseline on the walk clip, in body weights.
+BASELINE_FORCE_BOUND = 1.0
+
 
 def track(env, policy, steps):
+    """Mean tracking error (m), terminations, and mean residual root force (body weights)."""
     with torch.no_grad():
         roll = env.rollout(steps, policy, break_when_any_done=False)
     nxt = roll["next"]
     seq, frame = nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy()
-    err = np.linalg.norm(nxt["info", "joints"].numpy() - env.bank.joints[env.bank.index(seq, frame)], axis=-1)
-    return float(err.mean()), int(env.terminations.sum())
+    # Measured on the state each step reached (before any fail-safe reset to the reference).
+    err = np.linalg.norm(nxt["info", "pre_reset_joints"].numpy() - env.bank.joints[env.bank.index(seq, frame)],
+                         axis=-1)
+    task = env.task
+    force = np.linalg.norm(roll["action"][..., task.num_hinges:task.num_hinges + 3].numpy()
+                           * task.wrench_scale[:3], axis=-1)
+    body_weight = env.humanoid.total_mass * env.humanoid.gravity
+    return float(err.mean()), int(env.terminations.sum()), float(force.mean() / body_weight)
 
 
 def test_baseline_tracks_walk_and_beats_pd_alone(refs, config, humanoid):
@@ -19,12 +29,16 @@ def test_baseline_tracks_walk_and_beats_pd_alone(refs, config, humanoid):
     steps = len(walk[0]) - 1
     env = BatchedImitationEnv(walk, config, 1, seed=0, mode="rollout", humanoid=humanoid)
     baseline = BaselinePolicy(env.task)
-    err, terminations = track(env, baseline, steps)
+    err, terminations, force = track(env, baseline, steps)
     assert err < 0.04 and terminations == 0
+    # The force bound: the controller may not carry more than this share of the body's weight
+    # through the root (measured 0.95 with the 0.9 body-weight gravity feed-forward).
+    assert force < BASELINE_FORCE_BOUND
 
     def pd_only(td):
         baseline(td)["action"].zero_()
         return td
     env = BatchedImitationEnv(walk, config, 1, seed=0, mode="rollout", humanoid=humanoid)
-    err_pd, terminations_pd = track(env, pd_only, steps)
+    err_pd, terminations_pd, force_pd = track(env, pd_only, steps)
     assert err_pd > 3 * err or terminations_pd > 0
+    assert force_pd == 0.0

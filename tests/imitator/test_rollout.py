@@ -11,7 +11,8 @@ from posetriplet.errors import InputError
 from posetriplet.formats.demo import load_demo_mocap
 from posetriplet.humanoid.retarget import references_from_motion_set
 from posetriplet.imitator.imitate import imitate, make_humanoid
-from posetriplet.imitator.rollout import _finish, rollout_references, rollout_round0
+from posetriplet.humanoid.retarget import ReferenceMotion
+from posetriplet.imitator.rollout import _finish, rollout_references, rollout_round0, tracking_errors
 from posetriplet.store import MotionSet, read_store, write_store
 
 CONFIG = load_config("smoke")
@@ -137,3 +138,53 @@ def test_keep_clean_only(demo, humanoid, tmp_path):
     rollout_only = load("smoke", {"ppo": {"budget": {"total_frames": 0}}})
     with pytest.raises(InputError, match="without a termination"):
         imitate(only_flip, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
+
+
+def teleporting_reference(humanoid, frames=10, step=0.6) -> ReferenceMotion:
+    """A standing body that jumps ``step`` metres forward every frame, at rest (qvel 0): no
+    simulation can follow it, so every control step ends in a fail-safe reset."""
+    qpos = np.repeat(humanoid.standing_qpos()[None], frames, 0)
+    qpos[:, 0] = step * np.arange(frames)
+    return ReferenceMotion("teleport", qpos, np.zeros((frames, humanoid.nv)),
+                           humanoid.forward_kinematics(qpos), 30.0)
+
+
+def test_a_clip_that_fails_every_step_reports_its_error_not_zero(humanoid):
+    ref = teleporting_reference(humanoid)
+    result = rollout_references(zero_policy(humanoid.num_hinges + 6), [ref], CONFIG.imitator, humanoid=humanoid,
+                                num_envs=1, progress=False)
+    record = result.per_sequence[0]
+    assert record["terminations"] == len(ref) - 1
+    assert record["fail_safe_share"] == 1.0 and result.summary["fail_safe_share"] == 1.0
+    # Each step starts on the reference and ends about 0.6 m behind the next frame: that is
+    # the error reported (the stored frames are reference copies, with an error of 0).
+    assert 0.5 < record["tracking_mpjpe"] < 0.7
+    assert result.summary["tracking_mpjpe"] == pytest.approx(record["tracking_mpjpe"])
+    stored = result.motion.split("joints_3d")[0]
+    np.testing.assert_allclose(stored, ref.joints, atol=1e-4)
+
+
+def test_tracking_errors_use_the_state_before_each_reset():
+    T = 5
+    ref = np.zeros((T, 17, 3))
+    sim = ref.copy()
+    sim[1] += 0.1
+    reached = np.full((T, 17, 3), np.nan)
+    reached[2] = 0.4         # the state that failed at frame 2 (frame 2 stores the reference)
+    fail = np.array([0, 0, 1, 1, 0], dtype=bool)   # frame 3 diverged: nothing finite reached
+    state, counted = tracking_errors(sim, ref, fail, reached)
+    assert counted.tolist() == [False, True, True, False, True]
+    np.testing.assert_allclose(state[2], 0.4)
+    # Without the reached states, fail-safe frames are left out; with nothing left, NaN.
+    assert tracking_errors(sim, ref, fail)[1].tolist() == [False, True, False, False, True]
+    # A clip with no simulated state at all is measured (its terminations count) but not stored.
+    good = ref.copy()
+    good[1:] += 0.05
+    n = lambda k: [np.zeros((T, k))] * 2  # noqa: E731
+    out = _finish(["lost", "good"], 30.0, [ref, good], n(36), n(35), [ref, ref], n(6),
+                  [np.zeros(T)] * 2, np.array([4, 0]), np.zeros(2, int), 700.0,
+                  fail_safe=[np.array([0, 1, 1, 1, 1], dtype=bool), np.zeros(T, dtype=bool)])
+    assert out.motion.names == ["good"] and out.summary["untracked"] == ["lost"]
+    assert out.summary["terminations"] == 4 and out.summary["zero_termination_share"] == 0.5
+    assert out.summary["fail_safe_share"] == pytest.approx(0.5)
+    assert out.summary["tracking_mpjpe"] == pytest.approx(0.05 * np.sqrt(3))

@@ -152,3 +152,150 @@ def test_config_and_reference_validation(humanoid, config, refs):
     with pytest.raises(InputError, match="weights"):
         zero = dataclasses.replace(config.reward, weights=type(config.reward.weights)(**{n: 0.0 for n in TERM_NAMES}))
         ImitationTask(humanoid, dataclasses.replace(config, reward=zero), ReferenceBank(refs, humanoid, 30.0))
+
+
+# --- every reward term pinned on hand-made states ------------------------------------------
+#
+# Each case perturbs the perfect state in one way and lists the squared distance it gives each
+# term (computed by hand, not by the task); every other term must stay exactly 1. A term made
+# constant, or computed in the wrong frame, or on the wrong joints, fails its case.
+
+L_FOOT, R_FOOT = skeleton.JOINT_INDEX["l_ankle"], skeleton.JOINT_INDEX["r_ankle"]
+
+
+def _axis_rotation(axis, angle):
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_rotvec(np.asarray(axis, dtype=np.float64) * angle).as_matrix()
+
+
+def _quat(rot):
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_matrix(rot).as_quat()[..., [3, 0, 1, 2]]
+
+
+def _perturb_pose(qpos, qvel, joints, prev, action):
+    qpos[:, 7 + 3] += 0.3                       # one hinge (r_shin_y) 0.3 rad off
+    return {"pose": 0.09}
+
+
+def _perturb_velocity(qpos, qvel, joints, prev, action):
+    qvel[:, 6:] += 3.0                          # every hinge 3 rad/s off
+    return {"velocity": 29 * 9.0}
+
+
+def _perturb_end_effector(qpos, qvel, joints, prev, action):
+    joints[:, skeleton.HANDS[0]] += [0.0, 0.0, 0.1]   # a hand 10 cm up
+    return {"end_effector": 0.01}
+
+
+def _perturb_foot_relative(qpos, qvel, joints, prev, action):
+    # The left foot 10 cm forward and 5 cm up, at the same speed as the reference (prev
+    # moves too), so the foot-velocity term stays 1: the left-right offset is off by
+    # (0.1, 0, 0.05) and the left foot's height by 0.05.
+    joints[:, L_FOOT] += [0.1, 0.0, 0.05]
+    prev[:, L_FOOT] += [0.1, 0.0, 0.05]
+    return {"foot_relative": 0.0125 + 0.0025, "end_effector": 0.0125}
+
+
+def _perturb_foot_velocity(qpos, qvel, joints, prev, action):
+    prev[:, R_FOOT, 0] -= 0.01                 # right foot moved 1 cm more in one 1/30 s step
+    return {"foot_velocity": (0.01 * 30) ** 2}
+
+
+def _perturb_root_height(qpos, qvel, joints, prev, action):
+    # The whole body 10 cm higher: the root height is off, and so are both foot heights.
+    qpos[:, 2] += 0.1
+    joints += [0.0, 0.0, 0.1]
+    prev += [0.0, 0.0, 0.1]
+    return {"root_height": 0.01, "foot_relative": 2 * 0.01}
+
+
+def _perturb_orientation(qpos, qvel, joints, prev, action):
+    # Tilt the root 0.3 rad about the horizontal axis across its heading (the heading itself
+    # is kept, so nothing measured in the heading frame moves), keeping the world angular
+    # velocity unchanged.
+    rot = quat_to_mat(qpos[:, 3:7])[0]
+    h = np.arctan2(rot[1, 0], rot[0, 0])
+    tilt = _axis_rotation([-np.sin(h), np.cos(h), 0.0], 0.3)
+    new = tilt @ rot
+    qpos[:, 3:7] = _quat(new)
+    qvel[:, 3:6] = (new.T @ rot @ qvel[0, 3:6])[None]
+    return {"orientation": 0.09}
+
+
+def _perturb_linear_velocity(qpos, qvel, joints, prev, action):
+    qvel[:, 0:3] += [0.5, 0.0, -0.3]
+    return {"linear_velocity": 0.25 + 0.09}
+
+
+def _perturb_angular_velocity(qpos, qvel, joints, prev, action):
+    # qvel[3:6] is the angular velocity in the root frame: 2 rad/s about the world vertical
+    # expressed there.
+    rot = quat_to_mat(qpos[:, 3:7])[0]
+    qvel[:, 3:6] += rot.T @ np.array([0.0, 0.0, 2.0])
+    return {"angular_velocity": 4.0}
+
+
+def _perturb_residual_force(qpos, qvel, joints, prev, action):
+    action[:, -6:] = [0.5, 0.0, 2.0, 0.0, -0.2, 0.0]   # 2.0 is clipped to 1
+    return {"residual_force": 0.25 + 1.0 + 0.04}
+
+
+def _perturb_root_position(qpos, qvel, joints, prev, action):
+    # The whole body 20 cm to the side: only the global root position is off.
+    qpos[:, 0:2] += [0.0, 0.2]
+    joints += [0.0, 0.2, 0.0]
+    prev += [0.0, 0.2, 0.0]
+    return {"root_position": 0.04}
+
+
+PERTURBATIONS = {
+    "pose": _perturb_pose, "velocity": _perturb_velocity, "end_effector": _perturb_end_effector,
+    "foot_relative": _perturb_foot_relative, "foot_velocity": _perturb_foot_velocity,
+    "root_height": _perturb_root_height, "orientation": _perturb_orientation,
+    "linear_velocity": _perturb_linear_velocity, "angular_velocity": _perturb_angular_velocity,
+    "residual_force": _perturb_residual_force, "root_position": _perturb_root_position,
+}
+
+
+def test_every_term_has_a_hand_made_case():
+    assert sorted(PERTURBATIONS) == sorted(TERM_NAMES)
+
+
+@pytest.mark.parametrize("name", list(PERTURBATIONS))
+@pytest.mark.parametrize("seq, frame", [(0, 10), (2, 7)])
+def test_reward_term_value_on_a_hand_made_state(task, config, name, seq, frame):
+    seq, frame = np.array([seq]), np.array([frame])
+    qpos, qvel, joints, prev = (x.copy() for x in perfect_state(task, seq, frame))
+    action = np.zeros((1, task.action_size))
+    action[:, :task.num_hinges] = 0.4  # joint residuals are never penalised
+    d2 = PERTURBATIONS[name](qpos, qvel, joints, prev, action)
+    assert name in d2
+    terms = task.reward_terms(qpos, qvel, joints, prev, action, seq, frame)[0]
+    k = config.reward.scales
+    expected = np.array([np.exp(-getattr(k, n) * d2.get(n, 0.0)) for n in TERM_NAMES])
+    np.testing.assert_allclose(terms, expected, rtol=1e-7, atol=1e-9,
+                               err_msg=str(dict(zip(TERM_NAMES, terms.round(6)))))
+    assert terms[TERM_NAMES.index(name)] < 0.99  # the case really moves its term
+    # and the reward is the normalised weighted sum of exactly these values
+    w = np.array([getattr(config.reward.weights, n) for n in TERM_NAMES])
+    assert task.reward(terms[None])[0] == pytest.approx(float(expected @ w / w.sum()), rel=1e-9)
+
+
+def test_end_effectors_are_compared_in_each_bodys_heading_frame(task):
+    # The simulated body turned about the vertical through its root, pose unchanged: the end
+    # effectors, measured in each body's own heading frame, do not see it; the root rotation
+    # and the world-frame left-right foot offset do.
+    seq, frame = np.array([1]), np.array([12])
+    qpos, qvel, joints, prev = (x.copy() for x in perfect_state(task, seq, frame))
+    turn = yaw_matrix(np.array(0.8))
+    root = qpos[0, 0:3].copy()
+    rot = quat_to_mat(qpos[:, 3:7])[0]
+    qpos[:, 3:7] = _quat(turn @ rot)
+    joints[:] = (joints - root) @ turn.T + root
+    terms = dict(zip(TERM_NAMES, task.reward_terms(qpos, qvel, joints, prev, np.zeros((1, task.action_size)),
+                                                   seq, frame)[0]))
+    assert terms["end_effector"] == pytest.approx(1.0, abs=1e-9)
+    assert terms["pose"] == pytest.approx(1.0, abs=1e-12)
+    assert terms["orientation"] == pytest.approx(np.exp(-task.scales[TERM_NAMES.index("orientation")] * 0.8 ** 2))
+    assert terms["foot_relative"] < 0.999
