@@ -22,6 +22,7 @@ A sequence holding any non-finite value is dropped and counted, never written.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -44,6 +45,9 @@ class Rollout:
     motion: MotionSet
     summary: dict
     per_sequence: list[dict] = field(default_factory=list)
+    """One record per stored sequence (same order as ``motion``)."""
+    measured: list[dict] = field(default_factory=list)
+    """One record per clip measured: the stored ones and the untracked ones (no simulated frame)."""
 
 
 def policy_of(model) -> Policy:
@@ -197,7 +201,7 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
         values = np.array([r[k] for r in evaluated], dtype=np.float64)
         ok = np.isfinite(values)
         summary[k] = float(np.average(values[ok], weights=weights[ok])) if ok.any() else float("nan")
-    return Rollout(motion, summary, per_sequence)
+    return Rollout(motion, summary, per_sequence, evaluated)
 
 
 def rollout_references(policy: Policy | None, references, config, *, humanoid, num_envs: int = 32, seed: int = 0,
@@ -347,3 +351,30 @@ def rollout_round0(policy: Policy | None, config, *, humanoid, num_sequences: in
         "seconds": time.perf_counter() - started,
     })
     return result
+
+
+def count_falls(policy: Policy | None, references, config, *, humanoid, num_envs: int = 32, seed: int = 0,
+                progress: bool = False, make_policy: Callable[[object], Policy] | None = None) -> dict:
+    """Terminations as the paper counts them: falls while imitating ``references``.
+
+    Every clip is played once (as :func:`rollout_references`) with the termination rule set
+    to ``fall`` (head or torso too low for the reference, or the body off its feet while the
+    reference is on them; :class:`~.task_config.TerminationConfig`), whatever rule the policy
+    was trained with; each fall is one termination and a fail-safe reset. On the clean
+    ground-truth motion this is the paper's imitator column (928 -> 280 -> 132 over rounds 1-3,
+    81 for the oracle): evaluation only, never a training signal.
+
+    Returns ``falls`` (total), ``zero_fall_share`` (clips without a fall), ``falls_per_minute``,
+    ``frames``, ``clips``, ``tracking_mpjpe`` (m, as in :func:`rollout_references`) and
+    ``per_clip`` (falls by clip name).
+    """
+    fall = dataclasses.replace(config, termination=dataclasses.replace(config.termination, rule="fall"))
+    result = rollout_references(policy, references, fall, humanoid=humanoid, num_envs=num_envs, seed=seed,
+                                progress=progress, make_policy=make_policy)
+    s = result.summary
+    records = result.measured
+    return {"falls": s["terminations"], "zero_fall_share": s["zero_termination_share"],
+            "falls_per_minute": s["falls_per_minute"], "frames": int(sum(len(r) for r in references)),
+            "clips": len(references), "tracking_mpjpe": s["tracking_mpjpe"],
+            "per_clip": {r["name"]: r["terminations"] for r in records},
+            "untracked": s["untracked"], "dropped_non_finite": s["dropped_non_finite"]}

@@ -22,10 +22,12 @@ imitation); a control step drives it towards frame ``frame + 1``.
 - **Reward**: the paper's terms, each ``exp(-k d^2)`` with ``k`` in ``reward.scales``,
   summed with ``reward.weights`` normalised to 1 (so perfect tracking with no residual
   force scores exactly 1); round 0 uses ``reward.round0_weights`` (root terms only).
-- **Termination**: head height off the reference's by more than
-  ``termination.max_head_height_error`` or mean joint error above
-  ``termination.max_joint_error`` (round 0: head below a fraction of standing height,
-  or root off the path), and any sign of a diverging simulation.
+- **Termination** (``termination.rule``): ``deviation`` (default): head height off the
+  reference's by more than ``termination.max_head_height_error`` or mean joint error above
+  ``termination.max_joint_error``; ``fall``: the paper's fall (head or torso too low for
+  the reference, or the body off its feet while the reference is on them; see
+  :class:`~.task_config.TerminationConfig`); ``either``. Round 0: head below a fraction of
+  standing height, or root off the path. Any sign of a diverging simulation always ends it.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from .task_config import (EnvConfig, ImitatorConfig, RewardConfig, RewardScales,
 
 J = skeleton.NUM_JOINTS
 END_EFFECTORS = (*skeleton.FEET, *skeleton.HANDS, skeleton.HEAD)
+#: Joints that must not touch the floor while the reference stands (all but the ankles).
+NON_FOOT_JOINTS = tuple(j for j in range(J) if j not in skeleton.FEET)
 NUM_ROOT_ACTIONS = 6
 
 
@@ -176,6 +180,7 @@ class ImitationTask:
         self.weights = weights / weights.sum()
         self.scales = np.array([getattr(config.reward.scales, n) for n in TERM_NAMES])
         self.head_standing = float(h.forward_kinematics(h.standing_qpos())[skeleton.HEAD, 2])
+        self._fall_floors()
         self.proprio_size = 1 + 6 + 2 * h.num_hinges + 6 + 3 * J
         self.frame_size = 3 + 6 + h.num_hinges + 3 * J
         self.observation_size = self.proprio_size + len(self.window) * self.frame_size + 1
@@ -231,6 +236,40 @@ class ImitationTask:
                                  ref_vectors[:, :, 1:].reshape(N, W, -1) * pose], axis=2)
         return np.concatenate(proprio + [window.reshape(N, -1), pose[:, 0]], axis=1)
 
+    # -- falls ------------------------------------------------------------------------------
+    def _fall_floors(self):
+        """Per reference frame: the lowest head and root heights, and the lowest non-ankle
+        joint, over the frames within ``termination.fall_window_seconds`` (same clip)."""
+        from scipy.ndimage import minimum_filter1d
+
+        b, t = self.bank, self.config.termination
+        size = 2 * int(round(t.fall_window_seconds * b.fps)) + 1
+        z = b.joints[..., 2]
+        series = np.stack([z[:, skeleton.HEAD], z[:, skeleton.ROOT], z[:, list(NON_FOOT_JOINTS)].min(-1)], 1)
+        floors = np.empty_like(series)
+        for start, n in zip(b.seq_start, b.seq_length):
+            rows = slice(start, start + n)
+            floors[rows] = minimum_filter1d(series[rows], size, axis=0, mode="nearest")
+        self.head_floor, self.root_floor, self.support_floor = floors.T
+
+    def fall_parts(self, joints, seq, frame) -> dict:
+        """The three kinds of fall ``(N,)`` bool each: ``head_low``, ``root_low``, ``off_feet``
+        (see :class:`~.task_config.TerminationConfig`)."""
+        i = self.bank.index(seq, frame)
+        t = self.config.termination
+        z = joints[..., 2]
+        return {
+            "head_low": z[:, skeleton.HEAD] < self.head_floor[i] - t.fall_head_margin,
+            "root_low": z[:, skeleton.ROOT] < self.root_floor[i] - t.fall_root_margin,
+            "off_feet": (z[:, list(NON_FOOT_JOINTS)].min(-1) < t.support_height)
+            & (self.support_floor[i] > 2 * t.support_height),
+        }
+
+    def fell(self, joints, seq, frame) -> np.ndarray:
+        """The paper's fall ``(N,)`` bool: head or torso too low, or off its feet."""
+        parts = self.fall_parts(joints, seq, frame)
+        return parts["head_low"] | parts["root_low"] | parts["off_feet"]
+
     # -- reward and termination -----------------------------------------------------------
     def reward_terms(self, qpos, qvel, joints, prev_joints, action, seq, frame) -> np.ndarray:
         """Each term ``(N, K)`` in [0, 1], ``K = len(TERM_NAMES)``, order of ``TERM_NAMES``."""
@@ -281,9 +320,14 @@ class ImitationTask:
             off_path = np.linalg.norm(qpos[:, :2] - self.bank.qpos[i, :2], axis=-1)
             return (head < t.round0_min_head_fraction * self.head_standing) | \
                 (off_path > t.round0_max_root_distance)
-        head_error = np.abs(head - self.bank.joints[i, skeleton.HEAD, 2])
-        joint_error = np.mean(np.linalg.norm(joints - self.bank.joints[i], axis=-1), axis=-1)
-        return (head_error > t.max_head_height_error) | (joint_error > t.max_joint_error)
+        out = np.zeros(len(joints), dtype=bool)
+        if t.rule in ("deviation", "either"):
+            head_error = np.abs(head - self.bank.joints[i, skeleton.HEAD, 2])
+            joint_error = np.mean(np.linalg.norm(joints - self.bank.joints[i], axis=-1), axis=-1)
+            out |= (head_error > t.max_head_height_error) | (joint_error > t.max_joint_error)
+        if t.rule in ("fall", "either"):
+            out |= self.fell(joints, seq, frame)
+        return out
 
     def unstable(self, qpos, qvel, joints, prev_joints) -> np.ndarray:
         """Signs of a diverging simulation ``(N,)``: non-finite state or absurd speeds."""

@@ -184,14 +184,52 @@ class RewardConfig:
     """The ``k`` of every term."""
 
 
+TERMINATION_RULES = ("deviation", "fall", "either")
+
+
 @dataclass(frozen=True)
 class TerminationConfig:
-    """Early termination (train) and fail-safe resets (rollout)."""
+    """Early termination (train) and fail-safe resets (rollout).
 
+    ``rule`` picks what ends a training episode and what triggers a fail-safe reset (one
+    termination) in a rollout:
+
+    - ``deviation``: the head is more than ``max_head_height_error`` above or below the
+      reference head, or the mean world-joint error exceeds ``max_joint_error``;
+    - ``fall`` (the paper's count, after RFC): the humanoid *fell*, i.e. at least one of
+
+      1. head too low: head height below the lowest reference head height within
+         ``fall_window_seconds`` of the frame, minus ``fall_head_margin``;
+      2. torso too low: root (pelvis) height below the lowest reference root height within
+         that window, minus ``fall_root_margin``;
+      3. off its feet: a joint other than the ankles (knee, hip, hand, elbow, head, ...)
+         lower than ``support_height`` while the reference keeps every such joint above
+         twice that height throughout the window (the reference stands on its feet, the
+         body is on its knees, hands, seat or back);
+
+      the window makes the rule tolerate timing error and lets it follow references that
+      crouch, bend or lie down (RFC compares with the lowest head of the whole clip, which
+      would never count a fall in a clip that lies down at some point);
+    - ``either``: a deviation or a fall.
+    """
+
+    rule: str = "deviation"
+    """``deviation``, ``fall`` or ``either`` (see the class docstring)."""
     max_head_height_error: float = 0.4
-    """Terminate when the head is this far (m) above or below the reference head."""
+    """Deviation: the head this far (m) above or below the reference head."""
     max_joint_error: float = 0.5
-    """Terminate when the mean world-joint error exceeds this (m)."""
+    """Deviation: the mean world-joint error above this (m)."""
+    fall_window_seconds: float = 0.5
+    """Fall: half-width of the window of reference frames whose lowest head and root set the
+    height floors."""
+    fall_head_margin: float = 0.2
+    """Fall: how far (m) the head may sink below the reference's lowest head in the window.
+    RFC uses 0.1 below the clip's lowest head; against the window's lowest (higher), 0.1 counted
+    posture errors of the baseline controller as falls (12 on the demo clips, 0.2: 1)."""
+    fall_root_margin: float = 0.2
+    """Fall: how far (m) the root may sink below the reference's lowest root in the window."""
+    support_height: float = 0.15
+    """Fall: a non-ankle joint below this height (m) supports the body (knee, hand, seat, back)."""
     round0_min_head_fraction: float = 0.6
     """Round 0: terminate when the head drops below this fraction of its standing height."""
     round0_max_root_distance: float = 1.0
@@ -214,6 +252,9 @@ class ImitatorConfig:
     """Round-0 random root paths."""
 
     def validate(self, source: str = "config.imitator") -> None:
+        if self.termination.rule not in TERMINATION_RULES:
+            raise InputError(source, f"termination.rule {self.termination.rule!r} is not one of "
+                                     f"{', '.join(TERMINATION_RULES)}")
         dt = self.humanoid.timestep * self.env.substeps
         if abs(dt * self.env.control_fps - 1.0) > 1e-6:
             raise InputError(source, f"substeps x timestep = {dt:.6g} s, but control_fps "

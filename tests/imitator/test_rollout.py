@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from posetriplet.config import load_config
-from posetriplet.errors import InputError
 from posetriplet.formats.demo import load_demo_mocap
 from posetriplet.humanoid.retarget import references_from_motion_set
 from posetriplet.imitator.imitate import imitate, make_humanoid
@@ -136,8 +135,11 @@ def test_keep_clean_only(demo, humanoid, tmp_path):
     assert (kept.motion.sequences["terminations"] == 0).all()
     only_flip = MotionSet(backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)
     rollout_only = load("smoke", {"ppo": {"budget": {"total_frames": 0}}})
-    with pytest.raises(InputError, match="without a termination"):
-        imitate(only_flip, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
+    # None clean: an empty result is an honest outcome, and the metrics say so.
+    none = imitate(only_flip, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
+    assert len(none.motion) == 0
+    assert none.metrics["rolled_out_sequences"] == 1 and none.metrics["kept_sequences"] == 0
+    assert none.metrics["rollout"]["terminations"] > 0
 
 
 def teleporting_reference(humanoid, frames=10, step=0.6) -> ReferenceMotion:
@@ -188,3 +190,18 @@ def test_tracking_errors_use_the_state_before_each_reset():
     assert out.summary["terminations"] == 4 and out.summary["zero_termination_share"] == 0.5
     assert out.summary["fail_safe_share"] == pytest.approx(0.5)
     assert out.summary["tracking_mpjpe"] == pytest.approx(0.05 * np.sqrt(3))
+
+
+def test_count_falls_on_clean_motion(references, humanoid):
+    from posetriplet.imitator.imitate import baseline_controller
+    from posetriplet.imitator.rollout import count_falls
+
+    walk = [r for r in references if r.name == "walk"]
+    held = count_falls(None, walk, CONFIG.imitator, humanoid=humanoid, make_policy=baseline_controller)
+    assert held["falls"] == 0 and held["zero_fall_share"] == 1.0 and held["per_clip"] == {"walk": 0}
+    # Zero action is PD tracking alone: nothing holds the body up, it falls.
+    limp = count_falls(zero_policy(humanoid.num_hinges + 6), walk, CONFIG.imitator, humanoid=humanoid)
+    assert limp["falls"] >= 1 and limp["zero_fall_share"] == 0.0
+    assert limp["frames"] == len(walk[0]) and limp["falls_per_minute"] > 0
+    # The rule is the fall rule whatever the config says (it is trained with deviation).
+    assert CONFIG.imitator.termination.rule == "deviation"

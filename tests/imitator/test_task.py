@@ -299,3 +299,69 @@ def test_end_effectors_are_compared_in_each_bodys_heading_frame(task):
     assert terms["pose"] == pytest.approx(1.0, abs=1e-12)
     assert terms["orientation"] == pytest.approx(np.exp(-task.scales[TERM_NAMES.index("orientation")] * 0.8 ** 2))
     assert terms["foot_relative"] < 0.999
+
+
+# --- terminations: deviation and the paper's fall --------------------------------------------
+
+def task_with(humanoid, config, refs, **termination):
+    cfg = dataclasses.replace(config, termination=dataclasses.replace(config.termination, **termination))
+    return ImitationTask(humanoid, cfg, ReferenceBank(refs, humanoid, 30.0))
+
+
+@pytest.fixture(scope="module")
+def fall_task(humanoid, config, refs, demo):
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    crawl = reference_from_joints(*demo["crawl"], humanoid, 30.0, "crawl")
+    return task_with(humanoid, config, [*refs, crawl], rule="fall")
+
+
+def test_reference_states_never_fall(fall_task):
+    b = fall_task.bank
+    seq = np.repeat(np.arange(len(b)), b.seq_length)
+    frame = np.concatenate([np.arange(n) for n in b.seq_length])
+    assert not fall_task.fell(b.joints, seq, frame).any()
+    assert not fall_task.terminated(b.qpos, b.joints, seq, frame).any()
+
+
+def test_fall_parts_on_hand_made_states(fall_task, config):
+    t = config.termination
+    seq, frame = np.zeros(6, dtype=np.int64), np.full(6, 20)          # walk: upright throughout
+    i = fall_task.bank.index(seq[:1], frame[:1])[0]
+    joints = np.repeat(fall_task.bank.joints[i][None], 6, 0).copy()
+    head_floor = fall_task.head_floor[i]
+    assert head_floor <= joints[0, skeleton.HEAD, 2]
+    joints[1, skeleton.HEAD, 2] = head_floor - t.fall_head_margin + 0.02   # sinks, within the margin
+    joints[2, skeleton.HEAD, 2] = head_floor - t.fall_head_margin - 0.02   # head too low
+    joints[3, skeleton.ROOT, 2] = fall_task.root_floor[i] - t.fall_root_margin - 0.02  # torso too low
+    joints[4, skeleton.JOINT_INDEX["l_knee"], 2] = 0.05                     # on one knee
+    joints[5, skeleton.FEET[0], 2] = 0.0                                    # an ankle down: still on its feet
+    parts = fall_task.fall_parts(joints, seq, frame)
+    assert parts["head_low"].tolist() == [False, False, True, False, False, False]
+    assert parts["root_low"].tolist() == [False, False, False, True, False, False]
+    assert parts["off_feet"].tolist() == [False, False, False, False, True, False]
+    assert fall_task.fell(joints, seq, frame).tolist() == [False, False, True, True, True, False]
+
+
+def test_a_knee_down_is_no_fall_when_the_reference_crawls(fall_task):
+    s = fall_task.bank.names.index("crawl")
+    frame = np.array([fall_task.bank.seq_length[s] // 2])
+    i = fall_task.bank.index(np.array([s]), frame)
+    joints = fall_task.bank.joints[i].copy()
+    joints[0, skeleton.JOINT_INDEX["r_knee"], 2] = 0.02
+    assert fall_task.support_floor[i][0] < 2 * fall_task.config.termination.support_height
+    assert not fall_task.fell(joints, np.array([s]), frame).any()
+
+
+def test_termination_rules_choose_what_ends_an_episode(humanoid, config, refs):
+    seq, frame = np.array([0, 0, 0]), np.array([20, 20, 20])
+    rules = {r: task_with(humanoid, config, refs, rule=r) for r in ("deviation", "fall", "either")}
+    qpos, _, joints, _ = perfect_state(rules["fall"], seq, frame)
+    joints = joints.copy()
+    joints[1] += [0.6, 0.0, 0.0]                          # 0.6 m off, upright: a deviation only
+    joints[2, skeleton.JOINT_INDEX["r_wrist"], 2] = 0.05  # a hand on the floor: a fall only
+    assert rules["deviation"].terminated(qpos, joints, seq, frame).tolist() == [False, True, False]
+    assert rules["fall"].terminated(qpos, joints, seq, frame).tolist() == [False, False, True]
+    assert rules["either"].terminated(qpos, joints, seq, frame).tolist() == [False, True, True]
+    with pytest.raises(InputError, match="termination.rule"):
+        task_with(humanoid, config, refs, rule="stumble")
