@@ -59,8 +59,7 @@ stages:
     outs:
     - artifacts/round_0/imitated.zarr
     - artifacts/round_0/policy.pt
-    - artifacts/round_0/imitate.json:
-        cache: false
+    - artifacts/round_0/imitate.json
   project_r0:
     cmd: python stages/project.py --profile ${profile} --round 0 --motion artifacts/round_0/imitated.zarr --real-2d artifacts/data/train_2d.zarr
       --out artifacts/round_0/pairs.zarr --info artifacts/round_0/project.json
@@ -80,8 +79,7 @@ stages:
     - profile
     outs:
     - artifacts/round_0/pairs.zarr
-    - artifacts/round_0/project.json:
-        cache: false
+    - artifacts/round_0/project.json
   train_r0:
     cmd: python stages/train.py --profile ${profile} --round 0 --pairs artifacts/round_0/pairs.zarr --unlabeled artifacts/data/train_2d.zarr
       --out artifacts/round_0/estimator.pt --metrics artifacts/round_0/train.json
@@ -101,8 +99,7 @@ stages:
     - profile
     outs:
     - artifacts/round_0/estimator.pt
-    - artifacts/round_0/train.json:
-        cache: false
+    - artifacts/round_0/train.json
   evaluate_r0:
     cmd: python stages/evaluate.py --profile ${profile} --round 0 --model artifacts/round_0/estimator.pt --test artifacts/data/test.zarr
       --out artifacts/round_0/test_estimate.zarr --metrics artifacts/round_0/eval.json
@@ -125,8 +122,7 @@ stages:
     outs:
     - artifacts/round_0/test_estimate.zarr
     metrics:
-    - artifacts/round_0/eval.json:
-        cache: false
+    - artifacts/round_0/eval.json
   diagnose_r0:
     cmd: python stages/diagnose.py --profile ${profile} --round 0 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_0/imitated.zarr --imitate-metrics artifacts/round_0/imitate.json --out artifacts/round_0/diagnosis.json
@@ -147,8 +143,7 @@ stages:
     - profile
     outs: []
     metrics:
-    - artifacts/round_0/diagnosis.json:
-        cache: false
+    - artifacts/round_0/diagnosis.json
   estimate_r1:
     cmd: python stages/estimate.py --profile ${profile} --round 1 --model artifacts/round_0/estimator.pt --input artifacts/data/train_2d.zarr
       --out artifacts/round_1/estimated.zarr
@@ -190,8 +185,7 @@ stages:
     outs:
     - artifacts/round_1/imitated.zarr
     - artifacts/round_1/policy.pt
-    - artifacts/round_1/imitate.json:
-        cache: false
+    - artifacts/round_1/imitate.json
   project_r1:
     cmd: python stages/project.py --profile ${profile} --round 1 --motion artifacts/round_1/imitated.zarr --real-2d artifacts/data/train_2d.zarr
       --out artifacts/round_1/pairs.zarr --info artifacts/round_1/project.json
@@ -211,8 +205,7 @@ stages:
     - profile
     outs:
     - artifacts/round_1/pairs.zarr
-    - artifacts/round_1/project.json:
-        cache: false
+    - artifacts/round_1/project.json
   train_r1:
     cmd: python stages/train.py --profile ${profile} --round 1 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
       --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_1/estimator.pt --metrics artifacts/round_1/train.json
@@ -233,8 +226,7 @@ stages:
     - profile
     outs:
     - artifacts/round_1/estimator.pt
-    - artifacts/round_1/train.json:
-        cache: false
+    - artifacts/round_1/train.json
   evaluate_r1:
     cmd: python stages/evaluate.py --profile ${profile} --round 1 --model artifacts/round_1/estimator.pt --test artifacts/data/test.zarr
       --out artifacts/round_1/test_estimate.zarr --metrics artifacts/round_1/eval.json
@@ -257,8 +249,7 @@ stages:
     outs:
     - artifacts/round_1/test_estimate.zarr
     metrics:
-    - artifacts/round_1/eval.json:
-        cache: false
+    - artifacts/round_1/eval.json
   diagnose_r1:
     cmd: python stages/diagnose.py --profile ${profile} --round 1 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_1/imitated.zarr --imitate-metrics artifacts/round_1/imitate.json --out artifacts/round_1/diagnosis.json
@@ -281,8 +272,7 @@ stages:
     - profile
     outs: []
     metrics:
-    - artifacts/round_1/diagnosis.json:
-        cache: false
+    - artifacts/round_1/diagnosis.json
   estimate_r2:
     cmd: python stages/estimate.py --profile ${profile} --round 2 --model artifacts/round_1/estimator.pt --input artifacts/data/train_2d.zarr
       --out artifacts/round_2/estimated.zarr
@@ -324,8 +314,7 @@ stages:
     outs:
     - artifacts/round_2/imitated.zarr
     - artifacts/round_2/policy.pt
-    - artifacts/round_2/imitate.json:
-        cache: false
+    - artifacts/round_2/imitate.json
   hallucinate_r2:
     cmd: python stages/hallucinate.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr --out artifacts/round_2/hallucinated.zarr
       --model-out artifacts/round_2/hallucinator.pt --metrics artifacts/round_2/hallucinate.json
@@ -344,8 +333,7 @@ stages:
     outs:
     - artifacts/round_2/hallucinated.zarr
     - artifacts/round_2/hallucinator.pt
-    - artifacts/round_2/hallucinate.json:
-        cache: false
+    - artifacts/round_2/hallucinate.json
   reimitate_r2:
     cmd: python stages/imitate.py --profile ${profile} --round 2 --reference artifacts/round_2/hallucinated.zarr --init-policy
       artifacts/round_2/policy.pt --out artifacts/round_2/reimitated.zarr --policy-out artifacts/round_2/reimitate_policy.pt
@@ -368,11 +356,10 @@ stages:
     outs:
     - artifacts/round_2/reimitated.zarr
     - artifacts/round_2/reimitate_policy.pt
-    - artifacts/round_2/reimitate.json:
-        cache: false
+    - artifacts/round_2/reimitate.json
   project_r2:
-    cmd: python stages/project.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr artifacts/round_2/reimitated.zarr
-      --real-2d artifacts/data/train_2d.zarr --out artifacts/round_2/pairs.zarr --info artifacts/round_2/project.json
+    cmd: python stages/project.py --profile ${profile} --round 2 --motion artifacts/round_2/imitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_2/pairs.zarr --info artifacts/round_2/project.json
     deps:
     - stages/project.py
     - stages/common.py
@@ -384,18 +371,60 @@ stages:
     - posetriplet/projector
     - posetriplet/views.py
     - artifacts/round_2/imitated.zarr
-    - artifacts/round_2/reimitated.zarr
     - artifacts/data/train_2d.zarr
     params:
     - profile
     outs:
     - artifacts/round_2/pairs.zarr
-    - artifacts/round_2/project.json:
-        cache: false
+    - artifacts/round_2/project.json
+  project_hallucinated_r2:
+    cmd: python stages/project.py --profile ${profile} --round 2 --motion artifacts/round_2/reimitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_2/pairs_hallucinated.zarr --info artifacts/round_2/project_hallucinated.json
+    deps:
+    - stages/project.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/projector
+    - posetriplet/views.py
+    - artifacts/round_2/reimitated.zarr
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_2/pairs_hallucinated.zarr
+    - artifacts/round_2/project_hallucinated.json
   train_r2:
     cmd: python stages/train.py --profile ${profile} --round 2 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
-      artifacts/round_2/pairs.zarr --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_2/estimator.pt --metrics
-      artifacts/round_2/train.json
+      artifacts/round_2/pairs.zarr artifacts/round_2/pairs_hallucinated.zarr --unlabeled artifacts/data/train_2d.zarr --out
+      artifacts/round_2/estimator.pt --metrics artifacts/round_2/train.json
+    deps:
+    - stages/train.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - artifacts/round_0/pairs.zarr
+    - artifacts/round_1/pairs.zarr
+    - artifacts/round_2/pairs.zarr
+    - artifacts/round_2/pairs_hallucinated.zarr
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_2/estimator.pt
+    - artifacts/round_2/train.json
+  train_without_hallucination_r2:
+    cmd: python stages/train.py --profile ${profile} --round 2 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
+      artifacts/round_2/pairs.zarr --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_2/estimator_without_hallucination.pt
+      --metrics artifacts/round_2/train_without_hallucination.json
     deps:
     - stages/train.py
     - stages/common.py
@@ -413,9 +442,31 @@ stages:
     params:
     - profile
     outs:
-    - artifacts/round_2/estimator.pt
-    - artifacts/round_2/train.json:
-        cache: false
+    - artifacts/round_2/estimator_without_hallucination.pt
+    - artifacts/round_2/train_without_hallucination.json
+  evaluate_without_hallucination_r2:
+    cmd: python stages/evaluate.py --profile ${profile} --round 2 --model artifacts/round_2/estimator_without_hallucination.pt
+      --test artifacts/data/test.zarr --out artifacts/round_2/test_estimate_without_hallucination.zarr --metrics artifacts/round_2/eval_without_hallucination.json
+    deps:
+    - stages/evaluate.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/estimator
+    - stages/train.py
+    - posetriplet/evaluation.py
+    - posetriplet/metrics.py
+    - artifacts/round_2/estimator_without_hallucination.pt
+    - artifacts/data/test.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_2/test_estimate_without_hallucination.zarr
+    metrics:
+    - artifacts/round_2/eval_without_hallucination.json
   evaluate_r2:
     cmd: python stages/evaluate.py --profile ${profile} --round 2 --model artifacts/round_2/estimator.pt --test artifacts/data/test.zarr
       --out artifacts/round_2/test_estimate.zarr --metrics artifacts/round_2/eval.json
@@ -438,8 +489,7 @@ stages:
     outs:
     - artifacts/round_2/test_estimate.zarr
     metrics:
-    - artifacts/round_2/eval.json:
-        cache: false
+    - artifacts/round_2/eval.json
   diagnose_r2:
     cmd: python stages/diagnose.py --profile ${profile} --round 2 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_2/imitated.zarr --imitate-metrics artifacts/round_2/imitate.json --out artifacts/round_2/diagnosis.json
@@ -465,8 +515,7 @@ stages:
     - profile
     outs: []
     metrics:
-    - artifacts/round_2/diagnosis.json:
-        cache: false
+    - artifacts/round_2/diagnosis.json
   estimate_r3:
     cmd: python stages/estimate.py --profile ${profile} --round 3 --model artifacts/round_2/estimator.pt --input artifacts/data/train_2d.zarr
       --out artifacts/round_3/estimated.zarr
@@ -508,8 +557,7 @@ stages:
     outs:
     - artifacts/round_3/imitated.zarr
     - artifacts/round_3/policy.pt
-    - artifacts/round_3/imitate.json:
-        cache: false
+    - artifacts/round_3/imitate.json
   hallucinate_r3:
     cmd: python stages/hallucinate.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr --out artifacts/round_3/hallucinated.zarr
       --model-out artifacts/round_3/hallucinator.pt --metrics artifacts/round_3/hallucinate.json --init artifacts/round_2/hallucinator.pt
@@ -529,8 +577,7 @@ stages:
     outs:
     - artifacts/round_3/hallucinated.zarr
     - artifacts/round_3/hallucinator.pt
-    - artifacts/round_3/hallucinate.json:
-        cache: false
+    - artifacts/round_3/hallucinate.json
   reimitate_r3:
     cmd: python stages/imitate.py --profile ${profile} --round 3 --reference artifacts/round_3/hallucinated.zarr --init-policy
       artifacts/round_3/policy.pt --out artifacts/round_3/reimitated.zarr --policy-out artifacts/round_3/reimitate_policy.pt
@@ -553,11 +600,10 @@ stages:
     outs:
     - artifacts/round_3/reimitated.zarr
     - artifacts/round_3/reimitate_policy.pt
-    - artifacts/round_3/reimitate.json:
-        cache: false
+    - artifacts/round_3/reimitate.json
   project_r3:
-    cmd: python stages/project.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr artifacts/round_3/reimitated.zarr
-      --real-2d artifacts/data/train_2d.zarr --out artifacts/round_3/pairs.zarr --info artifacts/round_3/project.json
+    cmd: python stages/project.py --profile ${profile} --round 3 --motion artifacts/round_3/imitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_3/pairs.zarr --info artifacts/round_3/project.json
     deps:
     - stages/project.py
     - stages/common.py
@@ -569,18 +615,36 @@ stages:
     - posetriplet/projector
     - posetriplet/views.py
     - artifacts/round_3/imitated.zarr
-    - artifacts/round_3/reimitated.zarr
     - artifacts/data/train_2d.zarr
     params:
     - profile
     outs:
     - artifacts/round_3/pairs.zarr
-    - artifacts/round_3/project.json:
-        cache: false
+    - artifacts/round_3/project.json
+  project_hallucinated_r3:
+    cmd: python stages/project.py --profile ${profile} --round 3 --motion artifacts/round_3/reimitated.zarr --real-2d artifacts/data/train_2d.zarr
+      --out artifacts/round_3/pairs_hallucinated.zarr --info artifacts/round_3/project_hallucinated.json
+    deps:
+    - stages/project.py
+    - stages/common.py
+    - configs
+    - posetriplet/store.py
+    - posetriplet/config.py
+    - posetriplet/skeleton.py
+    - posetriplet/camera.py
+    - posetriplet/projector
+    - posetriplet/views.py
+    - artifacts/round_3/reimitated.zarr
+    - artifacts/data/train_2d.zarr
+    params:
+    - profile
+    outs:
+    - artifacts/round_3/pairs_hallucinated.zarr
+    - artifacts/round_3/project_hallucinated.json
   train_r3:
     cmd: python stages/train.py --profile ${profile} --round 3 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
-      artifacts/round_2/pairs.zarr artifacts/round_3/pairs.zarr --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_3/estimator.pt
-      --metrics artifacts/round_3/train.json
+      artifacts/round_2/pairs.zarr artifacts/round_3/pairs.zarr artifacts/round_2/pairs_hallucinated.zarr artifacts/round_3/pairs_hallucinated.zarr
+      --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_3/estimator.pt --metrics artifacts/round_3/train.json
     deps:
     - stages/train.py
     - stages/common.py
@@ -595,13 +659,14 @@ stages:
     - artifacts/round_1/pairs.zarr
     - artifacts/round_2/pairs.zarr
     - artifacts/round_3/pairs.zarr
+    - artifacts/round_2/pairs_hallucinated.zarr
+    - artifacts/round_3/pairs_hallucinated.zarr
     - artifacts/data/train_2d.zarr
     params:
     - profile
     outs:
     - artifacts/round_3/estimator.pt
-    - artifacts/round_3/train.json:
-        cache: false
+    - artifacts/round_3/train.json
   evaluate_r3:
     cmd: python stages/evaluate.py --profile ${profile} --round 3 --model artifacts/round_3/estimator.pt --test artifacts/data/test.zarr
       --out artifacts/round_3/test_estimate.zarr --metrics artifacts/round_3/eval.json
@@ -624,8 +689,7 @@ stages:
     outs:
     - artifacts/round_3/test_estimate.zarr
     metrics:
-    - artifacts/round_3/eval.json:
-        cache: false
+    - artifacts/round_3/eval.json
   diagnose_r3:
     cmd: python stages/diagnose.py --profile ${profile} --round 3 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_3/imitated.zarr --imitate-metrics artifacts/round_3/imitate.json --out artifacts/round_3/diagnosis.json
@@ -651,8 +715,7 @@ stages:
     - profile
     outs: []
     metrics:
-    - artifacts/round_3/diagnosis.json:
-        cache: false
+    - artifacts/round_3/diagnosis.json
   oracle:
     cmd: python stages/oracle.py --profile ${profile} --hidden artifacts/data/train_3d_hidden.zarr --test artifacts/data/test.zarr
       --model-out artifacts/oracle/estimator.pt --estimate-out artifacts/oracle/test_estimate.zarr --metrics artifacts/oracle/eval.json
@@ -677,14 +740,13 @@ stages:
     - artifacts/oracle/estimator.pt
     - artifacts/oracle/test_estimate.zarr
     metrics:
-    - artifacts/oracle/eval.json:
-        cache: false
+    - artifacts/oracle/eval.json
   report:
     cmd: python stages/report.py --profile ${profile} --evaluations artifacts/round_0/eval.json artifacts/round_1/eval.json
       artifacts/round_2/eval.json artifacts/round_3/eval.json --diagnoses artifacts/round_0/diagnosis.json artifacts/round_1/diagnosis.json
-      artifacts/round_2/diagnosis.json artifacts/round_3/diagnosis.json --oracle artifacts/oracle/eval.json --estimate artifacts/round_3/test_estimate.zarr
-      --test artifacts/data/test.zarr --table artifacts/report/rounds.json --plot artifacts/report/rounds.csv --gif artifacts/report/test_walk.gif
-      --figure artifacts/report/rounds.png
+      artifacts/round_2/diagnosis.json artifacts/round_3/diagnosis.json --oracle artifacts/oracle/eval.json --ablation artifacts/round_2/eval_without_hallucination.json
+      --ablation-round 2 --estimate artifacts/round_3/test_estimate.zarr --test artifacts/data/test.zarr --table artifacts/report/rounds.json
+      --plot artifacts/report/rounds.csv --gif artifacts/report/test_walk.gif --figure artifacts/report/rounds.png
     deps:
     - stages/report.py
     - stages/common.py
@@ -702,6 +764,7 @@ stages:
     - artifacts/round_1/diagnosis.json
     - artifacts/round_2/diagnosis.json
     - artifacts/round_3/diagnosis.json
+    - artifacts/round_2/eval_without_hallucination.json
     - artifacts/oracle/eval.json
     - artifacts/round_3/test_estimate.zarr
     - artifacts/data/test.zarr
@@ -711,11 +774,9 @@ stages:
     - artifacts/report/test_walk.gif
     - artifacts/report/rounds.png
     metrics:
-    - artifacts/report/rounds.json:
-        cache: false
+    - artifacts/report/rounds.json
     plots:
-    - artifacts/report/rounds.csv:
-        cache: false
+    - artifacts/report/rounds.csv
 plots:
 - Test error by round (mm):
     x: round

@@ -8,3 +8,5 @@ profile: default
 rounds: 4
 hallucinate_from: 2
 train_on: all
+# Also train the first hallucinating round without its hallucinated pairs (the ablation row).
+ablation: true

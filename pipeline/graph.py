@@ -49,12 +49,15 @@ class Stage:
             "cmd": self.cmd,
             "deps": [self.script, "stages/common.py", "configs", *CORE_CODE, *self.code, *self.deps],
             "params": ["profile"],
-            "outs": list(self.outs) + [{log: {"cache": False}} for log in self.logs],
+            # Everything cached, logs and metrics too: after a kill, DVC's run cache restores a
+            # finished stage's outputs instead of running it again (see README, "If a run was
+            # interrupted").
+            "outs": list(self.outs) + list(self.logs),
         }
         if self.metrics:
-            entry["metrics"] = [{m: {"cache": False}} for m in self.metrics]
+            entry["metrics"] = list(self.metrics)
         if self.plots:
-            entry["plots"] = [{p: {"cache": False}} for p in self.plots]
+            entry["plots"] = list(self.plots)
         return entry
 
 
@@ -74,6 +77,15 @@ class Layout:
     hallucinate_from: int = 2
     train_on: str = "all"
     """``all``: the pairs of every round so far; ``current``: the round's own."""
+    ablation: bool = True
+    """Also train the first hallucinating round's estimator without the hallucinated pairs
+    and score it (the table's ablation row)."""
+
+    @property
+    def ablation_round(self) -> int | None:
+        """The round that gets the without-hallucination ablation row (``None``: none)."""
+        first = max(1, self.hallucinate_from)
+        return first if self.ablation and first < self.rounds else None
 
     def __post_init__(self):
         if self.rounds < 1:
@@ -101,6 +113,29 @@ def bootstrap_stage() -> Stage:
         args={"out": str(paths.bootstrap())}, outs=(str(paths.bootstrap()),),
         code=("posetriplet/imitator/bootstrap.py", "posetriplet/imitator/trajectories.py",
               "posetriplet/humanoid"))
+
+
+def project_stage(name: str, k: int, motion, pairs, info) -> Stage:
+    return Stage(
+        name=name, script="stages/project.py", round=k,
+        args={"motion": str(motion), "real-2d": str(paths.TRAIN_2D), "out": str(pairs), "info": str(info)},
+        deps=(str(motion), str(paths.TRAIN_2D)), outs=(str(pairs),), logs=(str(info),), code=PROJECTOR_CODE)
+
+
+def train_stage(name: str, k: int, pair_stores: tuple[str, ...], model, metrics) -> Stage:
+    return Stage(
+        name=name, script="stages/train.py", round=k,
+        args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), "out": str(model),
+              "metrics": str(metrics)},
+        deps=(*pair_stores, str(paths.TRAIN_2D)), outs=(str(model),), logs=(str(metrics),), code=ESTIMATOR_CODE)
+
+
+def evaluate_stage(name: str, k: int, model, estimate, metrics) -> Stage:
+    return Stage(
+        name=name, script="stages/evaluate.py", round=k,
+        args={"model": str(model), "test": str(paths.TEST), "out": str(estimate), "metrics": str(metrics)},
+        deps=(str(model), str(paths.TEST)), outs=(str(estimate),), metrics=(str(metrics),),
+        code=ESTIMATOR_CODE + EVALUATION_CODE)
 
 
 def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
@@ -135,8 +170,8 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
         name=f"imitate_r{k}", script="stages/imitate.py", round=k, args=imitate_args, deps=imitate_deps,
         outs=(str(paths.imitated(k)), str(paths.policy(k))), logs=(str(paths.imitate_metrics(k)),),
         code=IMITATOR_CODE))
-    motions = [str(paths.imitated(k))]
-    if k >= 1 and k >= layout.hallucinate_from:
+    hallucinating = k >= 1 and k >= layout.hallucinate_from
+    if hallucinating:
         init = {"init": str(paths.hallucinator(k - 1))} if k - 1 >= layout.hallucinate_from else {}
         out.append(Stage(
             name=f"hallucinate_r{k}", script="stages/hallucinate.py", round=k,
@@ -153,28 +188,23 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
             deps=(str(paths.hallucinated(k)), str(paths.policy(k))),
             outs=(str(paths.reimitated(k)), str(paths.reimitate_policy(k))), logs=(str(paths.reimitate_metrics(k)),),
             code=IMITATOR_CODE))
-        motions.append(str(paths.reimitated(k)))
-    out.append(Stage(
-        name=f"project_r{k}", script="stages/project.py", round=k,
-        args={"motion": " ".join(motions), "real-2d": str(paths.TRAIN_2D), "out": str(paths.pairs(k)),
-              "info": str(paths.project_info(k))},
-        deps=(*motions, str(paths.TRAIN_2D)),
-        outs=(str(paths.pairs(k)),), logs=(str(paths.project_info(k)),), code=PROJECTOR_CODE))
+    out.append(project_stage(f"project_r{k}", k, paths.imitated(k), paths.pairs(k), paths.project_info(k)))
+    if hallucinating:
+        out.append(project_stage(f"project_hallucinated_r{k}", k, paths.reimitated(k), paths.hallucinated_pairs(k),
+                                 paths.project_hallucinated_info(k)))
     rounds = range(k + 1) if layout.train_on == "all" else (k,)
-    pair_stores = tuple(str(paths.pairs(j)) for j in rounds)
-    out.append(Stage(
-        name=f"train_r{k}", script="stages/train.py", round=k,
-        args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), "out": str(paths.estimator(k)),
-              "metrics": str(paths.train_metrics(k))},
-        deps=(*pair_stores, str(paths.TRAIN_2D)),
-        outs=(str(paths.estimator(k)),), logs=(str(paths.train_metrics(k)),), code=ESTIMATOR_CODE))
-    out.append(Stage(
-        name=f"evaluate_r{k}", script="stages/evaluate.py", round=k,
-        args={"model": str(paths.estimator(k)), "test": str(paths.TEST), "out": str(paths.test_estimate(k)),
-              "metrics": str(paths.evaluation(k))},
-        deps=(str(paths.estimator(k)), str(paths.TEST)),
-        outs=(str(paths.test_estimate(k)),), metrics=(str(paths.evaluation(k)),),
-        code=ESTIMATOR_CODE + EVALUATION_CODE))
+    imitated_pairs = tuple(str(paths.pairs(j)) for j in rounds)
+    hallucinated_pairs = tuple(str(paths.hallucinated_pairs(j)) for j in rounds
+                               if j >= 1 and j >= layout.hallucinate_from)
+    out.append(train_stage(f"train_r{k}", k, imitated_pairs + hallucinated_pairs, paths.estimator(k),
+                           paths.train_metrics(k)))
+    if hallucinating and k == layout.ablation_round:
+        # The same round without hallucination: what the hallucinator adds to the estimator.
+        out.append(train_stage(f"train_without_hallucination_r{k}", k, imitated_pairs, paths.ablation_estimator(k),
+                               paths.ablation_train_metrics(k)))
+        out.append(evaluate_stage(f"evaluate_without_hallucination_r{k}", k, paths.ablation_estimator(k),
+                                  paths.ablation_test_estimate(k), paths.ablation_evaluation(k)))
+    out.append(evaluate_stage(f"evaluate_r{k}", k, paths.estimator(k), paths.test_estimate(k), paths.evaluation(k)))
     diagnose_args = {"hidden": str(paths.TRAIN_3D_HIDDEN), "imitated": str(paths.imitated(k)),
                      "imitate-metrics": str(paths.imitate_metrics(k)), "out": str(paths.diagnosis(k))}
     diagnose_deps = [str(paths.TRAIN_3D_HIDDEN), str(paths.imitated(k)), str(paths.imitate_metrics(k))]
@@ -201,18 +231,24 @@ def oracle_stage() -> Stage:
         code=ESTIMATOR_CODE + EVALUATION_CODE + ("posetriplet/projector",))
 
 
-def report_stage(rounds: int) -> Stage:
+def report_stage(layout: Layout) -> Stage:
+    rounds = layout.rounds
     last = rounds - 1
     evaluations = " ".join(str(paths.evaluation(k)) for k in range(rounds))
     diagnoses = " ".join(str(paths.diagnosis(k)) for k in range(rounds))
+    ablation: dict[str, str] = {}
+    if layout.ablation_round is not None:
+        a = layout.ablation_round
+        ablation = {"ablation": str(paths.ablation_evaluation(a)), "ablation-round": str(a)}
     return Stage(
         name="report", script="stages/report.py",
         args={"evaluations": evaluations, "diagnoses": diagnoses, "oracle": str(paths.ORACLE_EVALUATION),
-              "estimate": str(paths.test_estimate(last)),
+              **ablation, "estimate": str(paths.test_estimate(last)),
               "test": str(paths.TEST), "table": str(paths.ROUNDS_TABLE), "plot": str(paths.ROUNDS_PLOT),
               "gif": str(paths.ROUNDS_GIF), "figure": str(paths.ROUNDS_FIGURE)},
         deps=tuple(str(paths.evaluation(k)) for k in range(rounds))
         + tuple(str(paths.diagnosis(k)) for k in range(rounds))
+        + ((ablation["ablation"],) if ablation else ())
         + (str(paths.ORACLE_EVALUATION), str(paths.test_estimate(last)), str(paths.TEST)),
         outs=(str(paths.ROUNDS_GIF), str(paths.ROUNDS_FIGURE)), metrics=(str(paths.ROUNDS_TABLE),),
         plots=(str(paths.ROUNDS_PLOT),), code=("posetriplet/render.py",))
@@ -223,12 +259,12 @@ def stages(layout: Layout | int | None = None) -> list[Stage]:
     an int is a number of rounds with the other settings from ``params.yaml``)."""
     if layout is None or isinstance(layout, int):
         base = configured_layout()
-        layout = base if layout is None else Layout(layout, base.hallucinate_from, base.train_on)
+        layout = base if layout is None else Layout(layout, base.hallucinate_from, base.train_on, base.ablation)
     out = [prepare_stage(), bootstrap_stage()]
     for k in range(layout.rounds):
         out += round_stages(k, layout)
     out.append(oracle_stage())
-    return out + [report_stage(layout.rounds)]
+    return out + [report_stage(layout)]
 
 
 def configured_layout() -> Layout:
@@ -239,7 +275,8 @@ def configured_layout() -> Layout:
     defaults = Layout()
     return Layout(rounds=int(params.get("rounds", defaults.rounds)),
                   hallucinate_from=int(params.get("hallucinate_from", defaults.hallucinate_from)),
-                  train_on=str(params.get("train_on", defaults.train_on)))
+                  train_on=str(params.get("train_on", defaults.train_on)),
+                  ablation=bool(params.get("ablation", defaults.ablation)))
 
 
 def configured_rounds() -> int:

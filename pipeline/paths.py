@@ -98,6 +98,32 @@ def reimitate_policy(k: int) -> P:
     return round_dir(k) / "reimitate_policy.pt"
 
 
+def hallucinated_pairs(k: int) -> P:
+    """2D-3D pairs projected from round ``k``'s re-imitated hallucinated motion."""
+    return round_dir(k) / "pairs_hallucinated.zarr"
+
+
+def project_hallucinated_info(k: int) -> P:
+    return round_dir(k) / "project_hallucinated.json"
+
+
+def ablation_estimator(k: int) -> P:
+    """Round ``k``'s estimator trained without the hallucinated pairs (the ablation row)."""
+    return round_dir(k) / "estimator_without_hallucination.pt"
+
+
+def ablation_train_metrics(k: int) -> P:
+    return round_dir(k) / "train_without_hallucination.json"
+
+
+def ablation_test_estimate(k: int) -> P:
+    return round_dir(k) / "test_estimate_without_hallucination.zarr"
+
+
+def ablation_evaluation(k: int) -> P:
+    return round_dir(k) / "eval_without_hallucination.json"
+
+
 def diagnosis(k: int) -> P:
     """Round ``k``'s generated data scored against the hidden 3D (evaluation only)."""
     return round_dir(k) / "diagnosis.json"

@@ -54,7 +54,9 @@ def main():
         result["estimated"]["up_error_deg"] = up_error_degrees(estimated, hidden)
         result["imitated"] = against_hidden(camera_frame_joints(imitated), imitated, hidden, args.imitated)
     if args.hallucinate_metrics:
-        result["hallucination"] = json.load(open(args.hallucinate_metrics)).get("summary", {})
+        made = json.load(open(args.hallucinate_metrics))
+        result["hallucination"] = {"training_steps": made.get("steps"), "training_seconds": made.get("seconds"),
+                                   **(made.get("generation") or {})}
     if args.reimitate_metrics:
         reimitation = json.load(open(args.reimitate_metrics))
         result["reimitation"] = {"kept_sequences": reimitation["kept_sequences"],

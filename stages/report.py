@@ -73,6 +73,8 @@ def main():
     p.add_argument("--evaluations", nargs="+", required=True, help="evaluate metrics JSON, one per round")
     p.add_argument("--diagnoses", nargs="+", required=True, help="diagnose JSON, one per round")
     p.add_argument("--oracle", help="the oracle's evaluation JSON")
+    p.add_argument("--ablation", help="evaluation JSON of a round trained without its hallucinated pairs")
+    p.add_argument("--ablation-round", type=int, help="the round of --ablation")
     p.add_argument("--estimate", required=True, help="the last round's estimated test store")
     p.add_argument("--test", required=True, help="test store with ground truth")
     p.add_argument("--clip", default="walk", help="test clip (source name) to animate")
@@ -91,6 +93,12 @@ def main():
         oracle = json.load(open(args.oracle))["overall"]
         table["oracle"] = {k: oracle[k] for k in ("mpjpe", "pa_mpjpe", "pck150", "auc")}
         table["last_over_oracle"] = rows[-1]["mpjpe"] / oracle["mpjpe"]
+    if args.ablation:
+        without = json.load(open(args.ablation))["overall"]
+        k = args.ablation_round
+        table["ablation"] = {"round": k, "without_hallucination": {c: without[c] for c in ("mpjpe", "pa_mpjpe",
+                                                                                          "pck150", "auc")},
+                             "with_hallucination": {c: rows[k][c] for c in ("mpjpe", "pa_mpjpe", "pck150", "auc")}}
     if len(rows) > 1:
         table["round1_over_round0"] = rows[1]["mpjpe"] / rows[0]["mpjpe"]
         table["falls_every_round"] = all(b["mpjpe"] < a["mpjpe"] for a, b in zip(rows, rows[1:]))
@@ -110,6 +118,10 @@ def main():
                      fps=float(truth.sequence_fps()[truth.index(name)]), frame="camera")
     for row in rows:
         print(f"round {row['round']}: test P1 {row['mpjpe']:.1f} mm, P2 {row['pa_mpjpe']:.1f} mm")
+    if "ablation" in table:
+        a = table["ablation"]
+        print(f"round {a['round']} without hallucination: test P1 {a['without_hallucination']['mpjpe']:.1f} mm "
+              f"(with: {a['with_hallucination']['mpjpe']:.1f})")
     if oracle is not None:
         print(f"oracle: P1 {oracle['mpjpe']:.1f} mm; last round / oracle = {table['last_over_oracle']:.2f}")
 

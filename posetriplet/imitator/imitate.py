@@ -166,10 +166,9 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
     motion = rolled.motion
     rolled_out = len(motion)
     if keep_clean_only:
+        # Possibly none: an empty store is an honest outcome (the round then trains on the
+        # first imitation alone), and the metrics say so.
         clean = (motion.sequences["terminations"] == 0) & (motion.sequences["diverged"] == 0)
-        if not clean.any():
-            raise InputError(source, f"no sequence was imitated without a termination ({rolled_out} tried); "
-                                     "nothing to keep (train longer, or keep all)")
         motion = motion.select(clean)
     if reference is not None:
         motion = _carry_cameras(motion, reference)

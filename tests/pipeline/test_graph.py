@@ -49,12 +49,18 @@ def test_rounds_follow_the_layout():
         assert {f"hallucinate_r{k}", f"reimitate_r{k}"} <= set(names)
     by_name = {s.name: s for s in graph.stages(layout)}
     assert by_name["imitate_r0"].args["reference"] == str(paths.bootstrap())
-    assert by_name["project_r2"].args["motion"].split() == [str(paths.imitated(2)), str(paths.reimitated(2))]
-    assert by_name["train_r3"].args["pairs"].split() == [str(paths.pairs(j)) for j in range(4)]
+    assert by_name["project_r2"].args["motion"] == str(paths.imitated(2))
+    assert by_name["project_hallucinated_r2"].args["motion"] == str(paths.reimitated(2))
+    assert by_name["train_r3"].args["pairs"].split() == [str(paths.pairs(j)) for j in range(4)] + \
+        [str(paths.hallucinated_pairs(j)) for j in (2, 3)]
+    # The ablation row: round 2 trained again without its hallucinated pairs, and scored.
+    assert by_name["train_without_hallucination_r2"].args["pairs"].split() == [str(paths.pairs(j)) for j in range(3)]
+    assert "evaluate_without_hallucination_r2" in by_name and "train_without_hallucination_r3" not in by_name
+    assert by_name["report"].args["ablation"] == str(paths.ablation_evaluation(2))
     assert "init" in by_name["hallucinate_r3"].args and "init" not in by_name["hallucinate_r2"].args
     assert "keep-clean-only" in by_name["reimitate_r2"].cmd
     current = {s.name: s for s in graph.stages(graph.Layout(rounds=2, hallucinate_from=1, train_on="current"))}
-    assert current["train_r1"].args["pairs"] == str(paths.pairs(1))
+    assert current["train_r1"].args["pairs"].split() == [str(paths.pairs(1)), str(paths.hallucinated_pairs(1))]
     assert "hallucinate_r1" in current
 
 
