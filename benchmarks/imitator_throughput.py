@@ -109,8 +109,9 @@ def main():
     config = ImitatorConfig()
     config = type(config)(**{**config.__dict__, "env": type(config.env)(
         **{**config.env.__dict__, "num_threads": args.threads})})
-    humanoid = Humanoid(None, config.humanoid)
     data = np.load(args.data)
+    # Clean mocap comes with its subject: the humanoid fitted to the clips.
+    humanoid = Humanoid.from_motion([data[c].astype(np.float64) for c in data["clip_names"]], config.humanoid)
     refs = [reference_from_joints(data[c], float(f), humanoid, config.env.control_fps, str(c))
             for c, f in zip(data["clip_names"], data["fps"])]
     env = BatchedImitationEnv(refs, config, args.envs, seed=0, humanoid=humanoid)

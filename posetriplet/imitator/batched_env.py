@@ -85,6 +85,7 @@ import mujoco.batch
 import numpy as np
 import torch
 from tensordict import TensorDict
+from torchrl._utils import timeit
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -254,6 +255,12 @@ class BatchedImitationEnv(EnvBase):
         return self._output(self._obs, None, None, false, false, false, false, reset=True)
 
     def _step(self, tensordict):
+        # timeit: where an environment step's time goes (benchmarks/ppo_throughput.py), at the
+        # cost of two clock reads a step.
+        with timeit("env/step"):
+            return self._timed_step(tensordict)
+
+    def _timed_step(self, tensordict):
         action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
         if not np.isfinite(action).all():
             action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
@@ -265,7 +272,8 @@ class BatchedImitationEnv(EnvBase):
         warnings_before = self._warnings[:, :, 1].sum(-1)
         failed = np.zeros(self.num_envs, dtype=bool)
         try:
-            self.batch.step(nstep=self.config.env.substeps, stage=mujoco.mjtStage.mjSTAGE_POS.value)
+            with timeit("env/physics"):
+                self.batch.step(nstep=self.config.env.substeps, stage=mujoco.mjtStage.mjSTAGE_POS.value)
         except mujoco.batch.SimulationError as e:
             failed[np.asarray(e.ids, dtype=np.int64)] = True
         failed |= self._warnings[:, :, 1].sum(-1) > warnings_before

@@ -6,10 +6,11 @@ A checkpoint is one ``torch.save`` file holding a plain dict:
 - ``observation_dim`` / ``action_dim``: the sizes the networks were built for;
 - ``network``: the :class:`~posetriplet.imitator.ppo.NetworkConfig` the weights belong to
   (a warm start rebuilds from this, not from the current profile);
-- ``model``: the :class:`~posetriplet.imitator.ppo.ActorCritic` state dict (actor, critic, and
-  the shared normaliser);
-- ``obs_norm``: the normaliser's running statistics again, on their own, so a reader needs no
-  network code to normalise observations;
+- ``model``: the :class:`~posetriplet.imitator.ppo.ActorCritic` state dict (actor, critic, the
+  observation normaliser (TorchRL ``ObservationNorm``) and its running statistics (TorchRL
+  ``RunningValueNorm``: ``mean``, ``m2``, ``count``), which a warm start continues);
+- ``obs_norm``: the normaliser's ``loc`` and ``scale`` and the statistics again, on their own, so
+  a reader needs no network code to normalise observations (``(x - loc) / scale``);
 - ``ppo``: the resolved PPO config of the run that wrote it; ``config``: the whole resolved run
   config (environment, humanoid, ...), as the caller passed it;
 - ``optimizer``: the Adam state (optional), ``frames``: samples trained on so far, across warm
@@ -32,7 +33,9 @@ from ..errors import InputError
 from ..store import atomic_path
 
 FORMAT = "posetriplet.ppo_checkpoint"
-VERSION = 1
+#: 2: TorchRL ``ObservationNorm`` + ``RunningValueNorm``. 1 (still read): the hand-written
+#: normaliser (the same statistics, ``count``, ``mean``, ``m2``, inside the networks).
+VERSION = 2
 _REQUIRED = ("format", "version", "observation_dim", "action_dim", "network", "model", "obs_norm", "ppo")
 
 
@@ -67,7 +70,9 @@ def save_checkpoint(path: str | Path, model, *, ppo_config, config: dict | None 
         "action_dim": model.action_dim,
         "network": to_dict(model.network_config),
         "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-        "obs_norm": {k: v.detach().cpu() for k, v in model.normalizer.state_dict().items()},
+        "obs_norm": {"loc": model.observation_norm.loc.detach().cpu().clone(),
+                     "scale": model.observation_norm.scale.detach().cpu().clone(),
+                     **{k: v.detach().cpu().clone() for k, v in model.normalizer.state_dict().items()}},
         "ppo": to_dict(ppo_config) if dataclasses.is_dataclass(ppo_config) else dict(ppo_config),
         "config": config,
         "optimizer": optimizer.state_dict() if optimizer is not None else None,
@@ -108,7 +113,10 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     network = from_dict(NetworkConfig, data["network"], f"{path}:network")
     model = build_actor_critic(int(data["observation_dim"]), int(data["action_dim"]), network)
     try:
-        model.load_state_dict(data["model"])
+        if int(data["version"]) < 2:
+            _load_version_1(model, data["model"])
+        else:
+            model.load_state_dict(data["model"])
     except RuntimeError as e:
         raise InputError(path, f"checkpoint weights do not fit its own network ({str(e).splitlines()[0]})")
     for name, value in model.state_dict().items():
@@ -119,3 +127,17 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         action_dim=int(data["action_dim"]), network=data["network"], ppo=data["ppo"],
         config=data.get("config"), optimizer=data.get("optimizer"), frames=int(data.get("frames", 0)),
         history=list(data.get("history") or []), extra=dict(data.get("extra") or {}), path=str(path))
+
+
+def _load_version_1(model, state: dict) -> None:
+    """Load a version-1 state dict: the same weights under the same top-level keys, and the
+    hand-written normaliser's ``count``/``mean``/``m2`` (Welford, the sum of squared deviations,
+    as ``RunningValueNorm`` keeps them), from which the ``ObservationNorm`` is set."""
+    own = {k: v for k, v in state.items() if k.startswith(("actor_net.1.", "actor_net.2.", "critic_net.1.",
+                                                           "normalizer."))}
+    # Only the modules' own keys: the actor's and critic's wrappers alias the same tensors.
+    missing, unexpected = model.load_state_dict(own, strict=False)
+    lost = [k for k in missing if k.startswith(("actor_net.", "critic_net.", "normalizer."))]
+    if lost or unexpected:
+        raise RuntimeError(f"version-1 weights do not fit: missing {lost[:3]}, unexpected {unexpected[:3]}")
+    model.update_normalization(torch.empty(0, model.observation_dim))

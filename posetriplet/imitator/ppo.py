@@ -9,14 +9,25 @@ Pieces, all TorchRL/TensorDict:
 - :class:`ActorCritic`: a Gaussian actor (:class:`~torchrl.modules.ProbabilisticActor` over
   :class:`~torchrl.modules.IndependentNormal`, state-independent learned scale; the environment
   clips actions to ``[-1, 1]``, as in the paper's RFC policy) and a value network
-  (:class:`~torchrl.modules.ValueOperator`), sharing one :class:`ObservationNormalizer` whose running
-  statistics are buffers: they travel in the state dict, hence in every checkpoint.
+  (:class:`~torchrl.modules.ValueOperator`), both behind one :class:`~torchrl.envs.ObservationNorm`
+  (``observation_norm``: ``(x - loc) / scale``, written under ``"observation_normalized"``) whose
+  ``loc``/``scale`` come from :class:`~torchrl.modules.RunningValueNorm` (``normalizer``: exact
+  running mean and variance, Welford). Both are buffers: they travel in the state dict, hence in
+  every checkpoint, and a warm start continues the statistics.
+- The training environment is ``make_env``'s in a :class:`~torchrl.envs.TransformedEnv` with
+  :class:`~torchrl.envs.RewardSum` and :class:`~torchrl.envs.StepCounter` (each finished
+  episode's return and length, across batch boundaries).
 - :class:`~torchrl.collectors.Collector` gathers ``num_envs * steps_per_env`` frames per batch;
   :class:`~torchrl.objectives.value.GAE` computes advantages (bootstrapping through truncation, not
   through termination); :class:`~torchrl.objectives.ClipPPOLoss` is optimised with Adam for a few
-  epochs of shuffled minibatches.
+  epochs of minibatches drawn from a :class:`~torchrl.data.ReplayBuffer`
+  (:class:`~torchrl.data.LazyTensorStorage`, :class:`~torchrl.data.SamplerWithoutReplacement`,
+  a seeded generator); ``torchrl._utils.timeit`` accounts for the time.
 - The observation statistics are updated *after* the epochs of each batch, so the log-probabilities
-  stored at collection time always match the networks the loss evaluates.
+  stored at collection time always match the networks the loss evaluates. (TorchRL's ``VecNorm``
+  transform, which updates them on every environment step instead, was measured first: 12% of
+  the collection time on the demo clips, most of it at the partial resets, where it also counts
+  the environments that did not reset a second time.)
 
 Warm start (:func:`train_ppo` ``init=``) loads a checkpoint's weights, statistics and (optionally)
 optimizer state; the sample budget (:class:`BudgetConfig`) counts only the frames of this run.
@@ -33,12 +44,15 @@ from pathlib import Path
 from typing import Callable
 
 import torch
-from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule
+from tensordict import TensorDict
+from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torch import nn
+from torchrl._utils import timeit
 from torchrl.collectors import Collector
-from torchrl.envs import EnvBase
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+from torchrl.modules import IndependentNormal, ProbabilisticActor, RunningValueNorm, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
@@ -47,44 +61,18 @@ from .checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from .ppo_config import (BudgetConfig, CheckpointConfig, CollectorConfig, LossConfig, NetworkConfig,  # noqa: F401
                          OptimConfig, PPOConfig, PretrainConfig)
 
+#: Where the networks' observation normaliser writes the normalised observation.
+NORMALIZED = "observation_normalized"
+#: Smallest standard deviation a feature is divided by (constant features stay finite).
+MIN_STD = 1e-2
+
+
+def training_env(env: EnvBase) -> TransformedEnv:
+    """``env`` with each episode's return (``episode_reward``) and length (``step_count``)."""
+    return TransformedEnv(env, Compose(RewardSum(), StepCounter()))
+
 
 # --- networks -------------------------------------------------------------------------------
-
-class ObservationNormalizer(nn.Module):
-    """Running mean/variance of observations (parallel Welford), as buffers in the state dict."""
-
-    def __init__(self, dim: int, clip: float = 10.0, min_std: float = 1e-2):
-        super().__init__()
-        self.clip, self.min_std = float(clip), float(min_std)
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
-        self.register_buffer("m2", torch.zeros(dim, dtype=torch.float64))
-
-    @property
-    def std(self) -> torch.Tensor:
-        if self.count < 2:
-            return torch.ones_like(self.mean)
-        return (self.m2 / (self.count - 1)).sqrt().clamp_min(self.min_std)
-
-    @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
-        x = x.reshape(-1, self.mean.shape[0]).to(self.mean)
-        x = x[torch.isfinite(x).all(-1)]
-        n = x.shape[0]
-        if n == 0:
-            return
-        batch_mean = x.mean(0)
-        batch_m2 = ((x - batch_mean) ** 2).sum(0)
-        total = self.count + n
-        delta = batch_mean - self.mean
-        self.mean += delta * (n / total)
-        self.m2 += batch_m2 + delta ** 2 * (self.count * n / total)
-        self.count.fill_(total)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        mean, std = self.mean.to(x.dtype), self.std.to(x.dtype)
-        return ((x - mean) / std).clamp(-self.clip, self.clip)
-
 
 _ACTIVATIONS = {"tanh": nn.Tanh, "elu": nn.ELU, "relu": nn.ReLU}
 
@@ -106,32 +94,67 @@ def _mlp(sizes: list[int], activation: str, out_gain: float) -> nn.Sequential:
 
 
 class ActorCritic(nn.Module):
-    """The policy (``actor``) and value function (``critic``) on one shared normaliser."""
+    """The policy (``actor``) and value function (``critic``) on one observation normaliser.
+
+    Attributes:
+        normalizer: :class:`~torchrl.modules.RunningValueNorm` over observations (``mean``,
+            ``m2``, ``count``: every observation it was updated with).
+        observation_norm: the :class:`~torchrl.envs.ObservationNorm` both networks start with,
+            set from ``normalizer`` by :meth:`update_normalization`.
+    """
 
     def __init__(self, observation_dim: int, action_dim: int, network: NetworkConfig):
         super().__init__()
         self.observation_dim, self.action_dim, self.network_config = observation_dim, action_dim, network
         hidden = list(network.hidden)
-        self.normalizer = ObservationNormalizer(observation_dim, clip=network.obs_clip)
-        # Small output gain: the initial policy stays near zero action (the reference pose).
+        self.normalizer = RunningValueNorm(shape=observation_dim, epsilon=MIN_STD ** 2)
+        # Identity until there are statistics.
+        self.observation_norm = ObservationNorm(loc=torch.zeros(observation_dim), scale=torch.ones(observation_dim),
+                                                in_keys=["observation"], out_keys=[NORMALIZED], standard_normal=True)
+        # Normalised observations are clipped first (Hardtanh): outliers (fallen or diverging
+        # states) would otherwise saturate every unit. Small output gain: the initial policy
+        # stays near zero action (the reference pose). The layout (clip, MLP, scale) keeps the
+        # weights' keys of version-1 checkpoints.
+        clip = network.obs_clip
         self.actor_net = nn.Sequential(
-            self.normalizer, _mlp([observation_dim, *hidden, action_dim], network.activation, 0.01),
+            nn.Hardtanh(-clip, clip), _mlp([observation_dim, *hidden, action_dim], network.activation, 0.01),
             AddStateIndependentNormalScale(action_dim, scale_lb=network.min_std,
                                            init_value=network.init_log_std))
-        self.critic_net = nn.Sequential(self.normalizer,
+        self.critic_net = nn.Sequential(nn.Hardtanh(-clip, clip),
                                         _mlp([observation_dim, *hidden, 1], network.activation, 1.0))
         # A plain Gaussian, not a tanh-squashed one: with a small scale, squashed samples sit at
         # +-1 in float32 and their log-probabilities (through atanh) blow up the PPO ratio
         # (measured: KL ~1 and 80% clipped ratios per batch after cloning a saturating controller).
         self.actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
+            TensorDictSequential(self.observation_norm,
+                                 TensorDictModule(self.actor_net, in_keys=[NORMALIZED], out_keys=["loc", "scale"])),
             in_keys=["loc", "scale"], distribution_class=IndependentNormal, return_log_prob=True)
-        self.critic = ValueOperator(self.critic_net, in_keys=["observation"])
+        self.critic = TensorDictSequential(self.observation_norm, ValueOperator(self.critic_net, in_keys=[NORMALIZED]))
+
+    @property
+    def observations_seen(self) -> int:
+        """How many observations the running statistics have taken in."""
+        return int(self.normalizer.count)
+
+    @torch.no_grad()
+    def update_normalization(self, observations: torch.Tensor) -> None:
+        """Add ``observations`` (``(..., D)``; rows with a non-finite value are skipped) to the
+        running statistics and set the normaliser from them."""
+        x = observations.reshape(-1, self.observation_dim).to(self.normalizer.mean)
+        x = x[torch.isfinite(x).all(-1)]
+        if len(x):
+            self.normalizer.update(x)
+        if self.normalizer.count >= 2:
+            self.observation_norm.loc.copy_(self.normalizer.mean)
+            self.observation_norm.scale.copy_(self.normalizer.scale())
+
+    def normalize(self, observation: torch.Tensor) -> torch.Tensor:
+        """Raw observations as the networks see them (before the clip)."""
+        td = TensorDict(observation=observation, batch_size=observation.shape[:-1])
+        return self.observation_norm(td)[NORMALIZED]
 
     def act(self, observation: torch.Tensor, deterministic: bool = True) -> torch.Tensor:
         """Actions in ``[-1, 1]`` for a batch of raw observations (the clipped mean when deterministic)."""
-        from tensordict import TensorDict
-
         td = TensorDict(observation=observation, batch_size=observation.shape[:-1])
         kind = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
         with torch.no_grad(), set_exploration_type(kind):
@@ -171,50 +194,47 @@ class PPOResult:
     """What behaviour cloning did (see :func:`clone_controller`), or ``None``."""
 
 
-class _Stopwatch:
-    """Accumulates the time spent inside a module's forward calls (forward hooks)."""
-
-    def __init__(self, module: nn.Module):
-        self.seconds = 0.0
-        self._start = 0.0
-        module.register_forward_pre_hook(self._pre)
-        module.register_forward_hook(self._post)
-
-    def _pre(self, *_):
-        self._start = time.perf_counter()
-
-    def _post(self, *_):
-        self.seconds += time.perf_counter() - self._start
+#: ``timeit`` names of the parts of a PPO iteration (the collection's is the wall time between
+#: iterations; the policy's, the actor's forward calls inside it).
+_TIMERS = {"policy": "ppo/policy", "advantage": "ppo/advantage", "update": "ppo/update"}
 
 
-class _EpisodeTracker:
-    """Return and length of the episodes finished in each batch, across batch boundaries."""
+def _timer_totals() -> dict:
+    """Seconds accumulated so far by each of :data:`_TIMERS` (``timeit``'s registry is global)."""
+    totals = timeit.todict(percall=False)
+    return {part: totals.get(name, 0.0) for part, name in _TIMERS.items()}
 
-    def __init__(self):
-        self.returns = None
-        self.lengths = None
 
-    def update(self, batch) -> tuple[list[float], list[int]]:
-        reward = batch["next", "reward"].reshape(-1, batch.shape[-1]).cpu()
-        done = batch["next", "done"].reshape(-1, batch.shape[-1]).cpu()
-        if self.returns is None or self.returns.shape[0] != reward.shape[0]:
-            self.returns = torch.zeros(reward.shape[0], dtype=torch.float64)
-            self.lengths = torch.zeros(reward.shape[0], dtype=torch.long)
-        finished_returns, finished_lengths = [], []
-        for t in range(reward.shape[1]):
-            self.returns += reward[:, t]
-            self.lengths += 1
-            d = done[:, t]
-            if d.any():
-                finished_returns += self.returns[d].tolist()
-                finished_lengths += self.lengths[d].tolist()
-                self.returns[d] = 0
-                self.lengths[d] = 0
-        return finished_returns, finished_lengths
+def _time_forward_calls(module: nn.Module, name: str) -> list:
+    """Account ``module``'s forward calls to the ``timeit`` timer ``name``; returns the hook
+    handles (remove them when done: a warm-started model is the same module again)."""
+    return [module.register_forward_pre_hook(lambda *_: timeit.mark_start(name)),
+            module.register_forward_hook(lambda *_: timeit.mark_end(name))]
 
-    @property
-    def running_length(self) -> float:
-        return float(self.lengths.float().mean()) if self.lengths is not None else 0.0
+
+def _minibatches(size: int, batch_size: int, seed: int, device=None) -> ReplayBuffer:
+    """A buffer for one batch of ``size`` frames whose samples are seeded permutations of it,
+    cut into whole minibatches (each pass over it is a fresh permutation)."""
+    return ReplayBuffer(storage=LazyTensorStorage(size, device=device or "cpu"),
+                        sampler=SamplerWithoutReplacement(drop_last=True), batch_size=batch_size,
+                        generator=torch.Generator().manual_seed(seed))
+
+
+def _finished_episodes(batch) -> tuple[list[float], list[int], float]:
+    """Return and length of the episodes that ended in ``batch`` (``RewardSum`` and
+    ``StepCounter`` carry them across batch boundaries), and the mean length so far of those
+    still running at its end."""
+    nxt = batch["next"]
+    done = nxt["done"].reshape(-1)
+    returns = nxt["episode_reward"].reshape(-1)[done].double().tolist()
+    lengths = nxt["step_count"].reshape(-1)[done].tolist()
+    running = float(nxt["step_count"][..., -1, :].float().mean()) if batch.ndim > 1 else float("nan")
+    return returns, lengths, running
+
+
+#: The keys of a batch the PPO loss reads once GAE has run (the advantage and value target in
+#: hand, it needs no ``"next"`` entry).
+_LOSS_KEYS = ("observation", "action", "action_log_prob", "advantage", "value_target")
 
 
 def _loss_module(model: ActorCritic, loss: LossConfig) -> tuple[ClipPPOLoss, GAE]:
@@ -279,9 +299,9 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     started = time.perf_counter()
     deadline = started + 60 * config.budget.max_minutes if config.budget.max_minutes > 0 else None
     torch.manual_seed(seed)
-    env = make_env(config.collector.num_envs, seed)
-    obs_dim = int(env.observation_spec["observation"].shape[-1])
-    action_dim = int(env.action_spec.shape[-1])
+    base_env = make_env(config.collector.num_envs, seed)
+    obs_dim = int(base_env.observation_spec["observation"].shape[-1])
+    action_dim = int(base_env.action_spec.shape[-1])
 
     checkpoint = load_checkpoint(init, device) if isinstance(init, (str, Path)) else init
     if checkpoint is not None:
@@ -292,6 +312,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
         model = checkpoint.model.to(device)
     else:
         model = build_actor_critic(obs_dim, action_dim, config.network).to(device)
+    env = training_env(base_env)
     optimizer = _optimizer(model, config.optim)
     if checkpoint is not None and checkpoint.optimizer and config.checkpoint.load_optimizer:
         optimizer.load_state_dict(checkpoint.optimizer)
@@ -311,9 +332,10 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                           total_frames=batches * frames_per_batch, env_device=env.device,
                           policy_device=device, storing_device=device,
                           exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
-    policy_clock = _Stopwatch(model.actor)
-    shuffle = torch.Generator().manual_seed(seed + 1)
-    episodes = _EpisodeTracker()
+    hooks = _time_forward_calls(model.actor, _TIMERS["policy"])
+    mb = min(config.optim.minibatch_size, frames_per_batch)
+    minibatches = _minibatches(frames_per_batch, mb, seed + 1, device)
+    per_epoch = frames_per_batch // mb
     totals = {"simulation": 0.0, "policy": 0.0, "advantage": 0.0, "update": 0.0}
     stopped_by, frames = "frames", 0
 
@@ -326,35 +348,32 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
 
     bar = tqdm(total=batches * frames_per_batch, unit="frame", disable=not progress, desc="ppo",
                dynamic_ncols=True, mininterval=1.0)
-    last = time.perf_counter()
+    last, clock = time.perf_counter(), _timer_totals()
     try:
         for index, batch in enumerate(collector):
+            collect_seconds = time.perf_counter() - last
             warmup = index < config.optim.critic_warmup_batches
             optimizer.param_groups[0]["lr"] = 0.0 if warmup else config.optim.actor_lr
-            now = time.perf_counter()
-            policy_seconds, policy_clock.seconds = policy_clock.seconds, 0.0
-            collect_seconds = now - last
             batch = batch.to(device)
-            with torch.no_grad():
+            with timeit(_TIMERS["advantage"]), torch.no_grad():
                 gae(batch)
-            advantage_seconds = time.perf_counter() - now
 
-            t_update = time.perf_counter()
             flat = batch.reshape(-1)
             sums = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0,
                     "kl_approx": 0.0, "clip_fraction": 0.0}
             steps = 0
-            mb = min(config.optim.minibatch_size, flat.shape[0])
-            stop = False
-            for _ in range(config.optim.epochs):
-                if stop:
-                    break
-                order = torch.randperm(flat.shape[0], generator=shuffle).to(device)
-                for start in range(0, flat.shape[0] - mb + 1, mb):
-                    out = loss_module(flat[order[start:start + mb]])
+            with timeit(_TIMERS["update"]):
+                minibatches.empty()
+                # Only what the loss reads: sampling the whole batch (next observations, info)
+                # cost 4x more than the minibatches themselves (measured on the imitation task).
+                minibatches.extend(flat.select(*_LOSS_KEYS))
+                stop = False
+                for _ in range(config.optim.epochs * per_epoch):
+                    out = loss_module(minibatches.sample())
                     if (config.optim.target_kl > 0 and not warmup and "kl_approx" in out.keys()
                             and float(out["kl_approx"].mean()) > 1.5 * config.optim.target_kl):
-                        stop = True
+                        stop = True  # the KL guard ends this batch's epochs
+                    if stop:
                         break
                     total = out["loss_objective"] + out["loss_critic"]
                     if "loss_entropy" in out.keys():
@@ -368,12 +387,14 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                         if key in out.keys():
                             sums[key] += float(out[key].detach().mean())
                     steps += 1
-            if config.optim.update_normalizer:
-                model.normalizer.update(flat["observation"])
-            update_seconds = time.perf_counter() - t_update
+                if config.optim.update_normalizer:
+                    model.update_normalization(flat["observation"])
+            now = _timer_totals()
+            spent = {k: now[k] - clock[k] for k in now}
+            clock = now
 
             frames += flat.shape[0]
-            returns, lengths = episodes.update(batch)
+            returns, lengths, running_length = _finished_episodes(batch)
             terminated = batch["next", "terminated"].reshape(-1).sum().item()
             record = {
                 "batch": len(history), "frames": prior_frames + frames,
@@ -382,12 +403,12 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 "episode_length": float(torch.tensor(lengths, dtype=torch.float).mean()) if lengths else float("nan"),
                 "episodes": len(lengths),
                 "terminated_share": terminated / len(lengths) if lengths else float("nan"),
-                "seconds": {"simulation": collect_seconds - policy_seconds, "policy": policy_seconds,
-                            "advantage": advantage_seconds, "update": update_seconds},
+                "seconds": {"simulation": collect_seconds - spent["policy"], "policy": spent["policy"],
+                            "advantage": spent["advantage"], "update": spent["update"]},
                 **{k: v / max(1, steps) for k, v in sums.items()},
                 "gradient_steps": steps,
             }
-            term_names = getattr(env, "reward_term_names", None)
+            term_names = getattr(base_env, "reward_term_names", None)
             if term_names is not None and ("next", "info", "reward_terms") in batch.keys(True):
                 means = batch["next", "info", "reward_terms"].reshape(-1, len(term_names)).mean(0).tolist()
                 record["reward_terms"] = dict(zip(term_names, means))
@@ -404,7 +425,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 log(record)
             bar.update(flat.shape[0])
             bar.set_postfix(reward=f"{record['reward']:.3f}",
-                            ep_len=f"{record['episode_length']:.0f}" if lengths else f">{episodes.running_length:.0f}",
+                            ep_len=f"{record['episode_length']:.0f}" if lengths else f">{running_length:.0f}",
                             fps=f"{record['fps']:.0f}", refresh=False)
             if config.checkpoint.every_batches and (index + 1) % config.checkpoint.every_batches == 0:
                 save(final=False)
@@ -415,6 +436,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     finally:
         bar.close()
         collector.shutdown()
+        for hook in hooks:
+            hook.remove()
     elapsed = time.perf_counter() - started
     ppo_seconds = sum(totals.values())
     timing = dict(totals, total=elapsed, frames=frames,
@@ -431,9 +454,9 @@ def clone_controller(model: ActorCritic, env: EnvBase, controller: Callable, con
 
     The controller drives ``env`` (with Gaussian noise on the executed action, so the data also
     covers slightly perturbed states) for ``config.frames`` frames; the observation statistics are
-    updated from those observations, then the actor's mean (clipped to [-1, 1]) is regressed onto the clean
-    controller action (mean squared error on the clipped mean). Returns a summary (frames, seconds,
-    loss before/after).
+    updated from those observations, then the actor's mean (clipped to [-1, 1]) is regressed onto
+    the clean controller action (mean squared error on the clipped mean). Returns a summary
+    (frames, seconds, loss before/after).
     """
     from tqdm.auto import tqdm
 
@@ -455,27 +478,31 @@ def clone_controller(model: ActorCritic, env: EnvBase, controller: Callable, con
             collected += action.shape[0]
             bar.update(action.shape[0])
     bar.close()
-    obs = torch.cat(observations).to(next(model.parameters()).device)
-    target = torch.cat(actions).clamp(-1.0, 1.0).to(obs.device)
-    model.normalizer.update(obs)
-    body = model.actor_net[:2]  # normaliser + MLP: the Gaussian mean
+    device = next(model.parameters()).device
+    raw = torch.cat(observations).to(device)
+    model.update_normalization(raw)
+    with torch.no_grad():
+        obs = model.normalize(raw)
+    data = TensorDict(observation=obs, target=torch.cat(actions).clamp(-1.0, 1.0).to(device),
+                      batch_size=[len(obs)])
+    body = model.actor_net[:2]  # clip + MLP: the Gaussian mean
     optimizer = torch.optim.Adam(body.parameters(), lr=config.lr)
-    order_rng = torch.Generator().manual_seed(seed + 3)
 
-    def loss_on(index):
-        return ((body(obs[index]).clamp(-1.0, 1.0) - target[index]) ** 2).mean()
+    def loss_on(td):
+        return ((body(td["observation"]).clamp(-1.0, 1.0) - td["target"]) ** 2).mean()
 
     with torch.no_grad():
-        before = float(loss_on(slice(None)))
-    mb = min(config.minibatch_size, len(obs))
+        before = float(loss_on(data))
+    mb = min(config.minibatch_size, len(data))
+    minibatches = _minibatches(len(data), mb, seed + 3, device)
+    minibatches.extend(data)
     for _ in tqdm(range(config.epochs), desc="clone: fit", disable=not progress, mininterval=1.0):
-        order = torch.randperm(len(obs), generator=order_rng).to(obs.device)
-        for start in range(0, len(obs) - mb + 1, mb):
-            loss = loss_on(order[start:start + mb])
+        for _ in range(len(data) // mb):
+            loss = loss_on(minibatches.sample())
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
     with torch.no_grad():
-        after = float(loss_on(slice(None)))
-    return {"frames": int(len(obs)), "seconds": time.perf_counter() - started, "loss_before": before,
+        after = float(loss_on(data))
+    return {"frames": int(len(data)), "seconds": time.perf_counter() - started, "loss_before": before,
             "loss_after": after}

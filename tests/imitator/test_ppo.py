@@ -11,8 +11,8 @@ import torch
 from posetriplet.config import to_dict
 from posetriplet.errors import InputError
 from posetriplet.imitator.checkpoint import load_checkpoint
-from posetriplet.imitator.ppo import (BudgetConfig, CollectorConfig, ObservationNormalizer, OptimConfig,
-                                      PPOConfig, train_ppo)
+from posetriplet.imitator.ppo import (MIN_STD, BudgetConfig, CollectorConfig, NetworkConfig, OptimConfig, PPOConfig,
+                                      build_actor_critic, train_ppo, training_env)
 
 from .point_mass import OFFSET, PointMassEnv
 
@@ -51,14 +51,28 @@ def test_learns_the_task(trained):
 
 def test_normalizer_matches_numpy():
     rng = np.random.default_rng(0)
-    data = rng.normal(3.0, [0.5, 2.0, 10.0], size=(1000, 3))
-    norm = ObservationNormalizer(3)
+    data = rng.normal(3.0, [0.5, 2.0, 10.0, 1e-4], size=(1000, 4))
+    model = build_actor_critic(4, 2, NetworkConfig(hidden=(8,)))
+    x = torch.tensor(data[:3], dtype=torch.float32)
+    assert torch.equal(model.normalize(x), x)  # identity before any statistics
     for chunk in np.array_split(data, 7):
-        norm.update(torch.tensor(chunk, dtype=torch.float32))
-    np.testing.assert_allclose(norm.mean.numpy(), data.mean(0), rtol=1e-5)
-    np.testing.assert_allclose(norm.std.numpy(), data.std(0, ddof=1), rtol=1e-5)
-    norm.update(torch.tensor([[np.nan, 0.0, 0.0]]))  # non-finite rows are ignored
-    assert int(norm.count) == 1000
+        model.update_normalization(torch.tensor(chunk, dtype=torch.float32))
+    model.update_normalization(torch.tensor([[np.nan, 0.0, 0.0, 0.0]]))  # non-finite rows are skipped
+    assert model.observations_seen == 1000
+    mean, std = data.mean(0), np.maximum(data.std(0), MIN_STD)  # a constant feature is not blown up
+    np.testing.assert_allclose(model.observation_norm.loc.numpy(), mean, rtol=1e-5)
+    np.testing.assert_allclose(model.observation_norm.scale.numpy(), std, rtol=1e-4)
+    np.testing.assert_allclose(model.normalize(torch.tensor(data[:5], dtype=torch.float32)).numpy(),
+                               (data[:5] - mean) / std, rtol=1e-4, atol=1e-4)
+
+
+def test_training_env_reports_episode_returns_and_lengths():
+    env = training_env(PointMassEnv(4, seed=0, max_steps=5))
+    roll = env.rollout(12, lambda td: td.set("action", torch.zeros(4, 2)), break_when_any_done=False)
+    nxt = roll["next"]
+    assert nxt["step_count"][:, 4].squeeze(-1).tolist() == [5] * 4 and nxt["done"][:, 4].all()
+    np.testing.assert_allclose(nxt["episode_reward"][:, 4, 0], nxt["reward"][:, :5, 0].sum(1), rtol=1e-6)
+    assert nxt["step_count"][:, 5].squeeze(-1).tolist() == [1] * 4  # a new episode counts from 1
 
 
 def test_checkpoint_round_trip(trained):
@@ -69,9 +83,13 @@ def test_checkpoint_round_trip(trained):
     for key in original:
         assert torch.equal(original[key].cpu(), loaded[key]), key
     # the normalisation statistics saw every frame, and are stored on their own too
-    assert int(ckpt.model.normalizer.count) == 10_240
+    assert ckpt.model.observations_seen == 10_240 and int(ckpt.model.normalizer.count) == 10_240
     assert abs(float(ckpt.model.normalizer.mean[-1]) - OFFSET) < 1.0
-    assert torch.equal(torch.load(path, weights_only=False)["obs_norm"]["mean"], ckpt.model.normalizer.mean)
+    assert abs(float(ckpt.model.observation_norm.loc[-1]) - OFFSET) < 1.0
+    raw = torch.load(path, weights_only=False)["obs_norm"]
+    assert torch.equal(raw["loc"], ckpt.model.observation_norm.loc)
+    assert torch.equal(raw["scale"], ckpt.model.observation_norm.scale)
+    assert torch.equal(raw["mean"], ckpt.model.normalizer.mean) and int(raw["count"]) == 10_240
     assert ckpt.ppo == to_dict(CONFIG) and ckpt.config == RUN_CONFIG
     assert ckpt.frames == 10_240 and len(ckpt.history) == len(result.history)
     obs = make_env(16, 5).reset()["observation"]
@@ -91,6 +109,35 @@ def test_warm_start_continues_the_policy(trained, tmp_path):
     assert ckpt.frames == 10_240 + 1024  # the sample count carries across warm starts
     assert len(ckpt.history) == len(result.history) + 2
     assert ckpt.optimizer is not None
+    assert ckpt.model.observations_seen == result.model.observations_seen  # frozen
+
+
+def test_warm_start_continues_the_statistics(trained):
+    result, path = trained
+    before = result.model.observations_seen
+    config = dataclasses.replace(frozen(CONFIG, 1024), optim=dataclasses.replace(
+        CONFIG.optim, actor_lr=0.0, critic_lr=0.0, update_normalizer=True))
+    warm = train_ppo(make_env, config, seed=1, init=path, progress=False)
+    assert warm.model.observations_seen == before + 1024
+    assert abs(float(warm.model.observation_norm.loc[-1]) - OFFSET) < 1.0
+
+
+def test_version_1_checkpoint_acts_as_it_did(tmp_path):
+    # Written by the hand-written-normaliser trainer (version 1) with its actions on 4 observations.
+    from pathlib import Path
+    data = Path(__file__).parent / "data"
+    expected = torch.load(data / "ppo_v1_expected.pt", weights_only=False)
+    ckpt = load_checkpoint(data / "ppo_v1.pt")
+    # (to the difference between its sample std and RunningValueNorm's population std, 1/(2n))
+    assert torch.allclose(ckpt.model.act(expected["obs"]), expected["act"], atol=1e-4)
+    assert ckpt.model.observations_seen == int(expected["count"])
+    np.testing.assert_allclose(ckpt.model.normalizer.mean, expected["mean"].float(), rtol=1e-6)
+    config = PPOConfig(collector=CollectorConfig(num_envs=8, steps_per_env=16),
+                       optim=OptimConfig(minibatch_size=64, epochs=1), budget=BudgetConfig(total_frames=128))
+    warm = train_ppo(make_env, config, seed=0, init=data / "ppo_v1.pt", progress=False,
+                     checkpoint_path=tmp_path / "v2.pt")
+    assert warm.model.observations_seen == int(expected["count"]) + 128
+    assert load_checkpoint(tmp_path / "v2.pt").frames == ckpt.frames + 128
 
 
 def test_same_seed_same_policy():
