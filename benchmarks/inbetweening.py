@@ -20,8 +20,8 @@ ground penetration and floating beside the training clips' own, the nearest-neig
 distance of generated 30-frame windows to the training windows (beside that of the
 held-out clips' windows: how far real unseen motion is), and diversity: the mean pairwise
 distance of 8 in-betweens of the same held-out key frames with different noise. Speed:
-training time, generation frames/s, and in-betweening frames/s on a batch of 512 gaps of
-30 frames.
+training time, generation frames/s, in-betweening frames/s on a batch of 512 gaps of 30
+frames, and the latency of one such gap alone.
 
 ``--set KEY=VALUE`` overrides one field of the ``hallucinate`` section (e.g.
 ``model.kind=rmib``, ``train.adversarial_weight=0.1``; VALUE is YAML). Training time is
@@ -145,6 +145,13 @@ def main() -> None:
     start = time.perf_counter()
     inbetween(model, batch[:, :CONTEXT], batch[:, CONTEXT + 30], 30)
     throughput = 512 * 30 / (time.perf_counter() - start)
+    # Latency of one gap alone (what `posetriplet inbetween` does per gap): median of 20.
+    latencies = []
+    for i in range(20):
+        start = time.perf_counter()
+        inbetween(model, win[i % len(win)][None, :CONTEXT], win[i % len(win)][None, CONTEXT + 30], 30)
+        latencies.append(time.perf_counter() - start)
+    latency_ms = 1000 * float(np.median(latencies))
 
     start = time.perf_counter()
     generated = hallucinate(model, clips, hc, hc.train.fps)
@@ -176,6 +183,7 @@ def main() -> None:
         "train_seconds": result.seconds,
         "train_wall_seconds": train_wall,
         "inbetween_frames_per_second": throughput,
+        "inbetween_latency_ms": latency_ms,
         "diversity_mm": spread,
         "diversity_samples": DIVERSITY_SAMPLES,
         "generation": {

@@ -44,12 +44,12 @@ class ModelConfig:
     """``rmib``: output width of each of the state, offset and target encoders (RMIB: 256);
     their hidden layer is twice as wide."""
     dropout: float = 0.0
-    """Dropout inside the network (0: none; the data augmentation regularises)."""
+    """``delta``: dropout inside the transformer (0: none; the data augmentation regularises)."""
     noise_dim: int = 16
     """Noise inputs: the same key frames with different noise give different in-betweens."""
     max_gap: int = 60
-    """Longest gap the time encodings are laid out for (frames); gaps up to the training
-    ``gap_max`` are what the model has seen, longer ones up to this are extrapolation."""
+    """``rmib``: a time to arrival beyond this many frames is encoded as this many (RMIB
+    clamps its time-to-arrival embedding the same way)."""
     keep_bone_lengths: bool = True
     """Rebuild every predicted frame with bone lengths interpolated between the last context
     frame and the target (zero bone-length drift inside a gap)."""
