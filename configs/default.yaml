@@ -24,12 +24,14 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # measured on round 0, test P1 119.3 -> 114.6 mm and the root error 943 -> 324 mm.
 # The novel-view realism term (weight 0.1): round-0 P1 / P2 100.5 / 81.6 -> 96.5 / 71.8 mm
 # (0.3: 105.4 / 77.9).
+# Every round's pair store drawn equally often (round 1: P1 / P2 92.2 / 69.1 -> 90.9 / 67.9 mm).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
-        novel_view_weight: 0.1}
+        novel_view_weight: 0.1, balance_stores: true}
 project: {cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
 # Hallucinator: a 2-layer width-96 transformer predicting a residual over Hermite
-# interpolation (docs/hallucinator.md); 16 new 10-second sequences per round.
+# interpolation (docs/hallucinator.md); 48 new 4-second sequences per round (re-imitation keeps
+# only sequences without a single termination: of 16 ten-second ones it kept none, measured).
 hallucinate:
   model: {kind: delta, width: 96, layers: 2, pose_residual: 0.5}
   train: {steps: 1000, batch_size: 64, gap_max: 30}
-  generate: {num_sequences: 16, sequence_frames: 300, key_interval: 30}
+  generate: {num_sequences: 48, sequence_frames: 120, key_interval: 30}

@@ -103,6 +103,10 @@ class TrainConfig:
     discriminator of real 2D poses accepts (0 = off)."""
     novel_view_lr: float = 1e-4
     """Adam learning rate of that discriminator."""
+    balance_stores: bool = False
+    """``train`` stage with several pair stores: draw windows from every store equally often
+    (each round's pairs count the same, however many frames it has) instead of uniformly
+    over all frames."""
     cameras_per_sequence: int = 0
     """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
     heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs)."""

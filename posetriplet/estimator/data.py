@@ -99,25 +99,38 @@ class WindowSampler:
         lengths: frames per sequence.
         receptive_field: window length.
         seed: seed of the window draws.
+        group_frames: optional frame counts of consecutive groups of sequences (e.g. one per
+            pair store); windows then come from every group equally often, whatever its size.
     """
 
-    def __init__(self, slopes, points, lengths, receptive_field: int, seed: int = 0):
+    def __init__(self, slopes, points, lengths, receptive_field: int, seed: int = 0, group_frames=None):
         self.slopes = np.asarray(slopes, dtype=np.float32)
         self.points = np.asarray(points, dtype=np.float32)
         self.offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         self.receptive_field = receptive_field
         self.rng = np.random.default_rng(seed)
+        self.group_edges = None
+        if group_frames is not None:
+            edges = np.concatenate([[0], np.cumsum(group_frames)]).astype(np.int64)
+            if edges[-1] != self.offsets[-1] or (np.diff(edges) <= 0).any():
+                raise ValueError(f"group frame counts {list(group_frames)} do not partition {self.offsets[-1]} frames")
+            self.group_edges = edges
 
     @classmethod
-    def from_motion(cls, motion: MotionSet, receptive_field: int, seed: int = 0, source=None):
+    def from_motion(cls, motion: MotionSet, receptive_field: int, seed: int = 0, source=None, group_frames=None):
         if "joints_3d_camera" not in motion.frames:
             raise InputError(source, "no joints_3d_camera: a training store needs camera-frame 3D targets")
         return cls(ray_slopes(motion, source), motion.frames["joints_3d_camera"], motion.lengths,
-                   receptive_field, seed)
+                   receptive_field, seed, group_frames)
 
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
         """``(B, RF, 17, 2)`` input windows and ``(B, 17, 3)`` centre-frame targets."""
-        centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
+        if self.group_edges is None:
+            centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
+        else:
+            group = self.rng.integers(0, len(self.group_edges) - 1, size=batch_size)
+            lo, hi = self.group_edges[group], self.group_edges[group + 1]
+            centres = lo + np.floor(self.rng.random(batch_size) * (hi - lo)).astype(np.int64)
         idx = window_indices(self.offsets, centres, self.receptive_field)
         return self.slopes[idx], self.points[centres]
 

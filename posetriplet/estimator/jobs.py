@@ -77,7 +77,7 @@ def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None =
 
 
 def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None, init=None, device=None,
-                progress: bool = True, source=None, unlabeled: MotionSet | None = None
+                progress: bool = True, source=None, unlabeled: MotionSet | None = None, group_frames=None
                 ) -> tuple[TrainResult, dict]:
     """Train on a 2D-3D pair set (fixed cameras), or — with ``train.cameras_per_sequence > 0``
     and world ``joints_3d`` in the pairs — on fresh heuristic cameras per window.
@@ -91,7 +91,8 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
             return ProjectedWindowSampler.from_motion(pairs, est.receptive_field, camera=config.camera, seed=seed)
     else:
         def sampler(seed):
-            return WindowSampler.from_motion(pairs, est.receptive_field, seed=seed, source=source)
+            return WindowSampler.from_motion(pairs, est.receptive_field, seed=seed, source=source,
+                                             group_frames=group_frames)
     if init is not None:
         model, _ = load_checkpoint(init, device)
         if model.config.filter_widths != est.filter_widths or model.config.channels != est.channels:
@@ -131,6 +132,11 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
         for field in ("joints_2d", "joints_3d_camera"):
             if field not in s.frames:
                 raise InputError(path, f"no {field}: not a 2D-3D pair store (run the project stage)")
+    # An empty store (a round whose re-imitation kept nothing) adds no window.
+    kept = [(p, s) for p, s in zip(pairs_paths, sets) if len(s)]
+    if not kept:
+        raise InputError(pairs_paths[0], "every pair store is empty: nothing to train on")
+    sets = [s for _, s in kept]
     common = set.intersection(*(set(s.frames) for s in sets))
     seqs = set.intersection(*(set(s.sequences) for s in sets))
     sets = [MotionSet(s.names if len(sets) == 1 else [f"{i}:{n}" for n in s.names], s.lengths,
@@ -140,8 +146,9 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
     pairs = MotionSet.concatenate(sets)
     test = read_store(test_path) if test_path is not None else None
     unlabeled = read_unlabeled(unlabeled_path) if unlabeled_path is not None else None
+    groups = [s.num_frames for s in sets] if config.train.balance_stores and len(sets) > 1 else None
     result, summary = train_pairs(pairs, config, test, init, progress=progress, source=pairs_paths[0],
-                                  unlabeled=unlabeled)
+                                  unlabeled=unlabeled, group_frames=groups)
     inputs = {f"pairs{i}": p for i, p in enumerate(pairs_paths)}
     if unlabeled_path is not None:
         inputs["unlabeled"] = unlabeled_path

@@ -151,6 +151,17 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
     return ProjectResult(pairs, info)
 
 
+def empty_pairs() -> MotionSet:
+    """A pair store with every field of :func:`project_motion`'s and no sequence."""
+    J = 17
+    frames = {"joints_3d": np.zeros((0, J, 3), np.float32), "joints_3d_camera": np.zeros((0, J, 3), np.float32),
+              "joints_2d": np.zeros((0, J, 2), np.float32), "confidence": np.zeros((0, J), np.float32)}
+    sequences = {"camera_intrinsics": np.zeros((0, 4)), "camera_image_size": np.zeros((0, 2)),
+                 "camera_rotation": np.zeros((0, 3, 3)), "camera_translation": np.zeros((0, 3)),
+                 "fps": np.zeros(0)}
+    return MotionSet([], np.zeros(0, np.int64), frames, sequences)
+
+
 def _fields(path) -> list[str]:
     from ..store import read_store_fields
 
@@ -229,12 +240,15 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         motion.sequences = {k: v for k, v in motion.sequences.items() if k == "fps"}
         if len(motion):
             pieces.append(motion)
-    if not pieces:
-        raise InputError(motion_paths[0], "no simulated motion left to project after cutting fail-safe frames")
-    motion = MotionSet.concatenate(pieces)
     real = read_store(real_2d_path) if real_2d_path is not None else None
-    result = project_motion(motion, real, config.project, config.camera, progress=progress,
-                            source=motion_paths[0])
+    if pieces:
+        result = project_motion(MotionSet.concatenate(pieces), real, config.project, config.camera,
+                                progress=progress, source=motion_paths[0])
+    else:
+        # Nothing survived (e.g. re-imitation kept no sequence): an empty pair store, which
+        # training skips, rather than a failed round.
+        result = ProjectResult(empty_pairs(), {"heuristic_views": 0, "heuristic_splits": 0, "learned_windows": 0,
+                                               "learned_fallbacks": 0, "gan_history": [], "empty": True})
     result.info["segments"] = cut
     settings = {"project": to_dict(config.project), "camera": to_dict(config.camera)}
     inputs = {f"motion{i}": p for i, p in enumerate(motion_paths)}

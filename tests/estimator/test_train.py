@@ -148,3 +148,17 @@ def test_semi_supervised_training_logs_and_lowers_its_terms(walk):
         assert key in last and np.isfinite(last[key]) and first[key] > 0
     assert last["loss_reprojection"] < first["loss_reprojection"]
     assert last["loss_bone"] < first["loss_bone"]
+
+
+def test_balanced_windows_draw_every_group_equally_often():
+    frames = np.zeros((1010, 17, 2), np.float32)
+    points = np.zeros((1010, 17, 3), np.float32)
+    points[:10, 0, 0] = 1.0  # the small group's frames are marked
+    sampler = WindowSampler(frames, points, [10, 500, 500], 3, seed=0, group_frames=[10, 1000])
+    _, centre = sampler.sample(4000)
+    share = float((centre[:, 0, 0] == 1.0).mean())
+    assert 0.45 < share < 0.55
+    plain = WindowSampler(frames, points, [10, 500, 500], 3, seed=0)
+    assert float((plain.sample(4000)[1][:, 0, 0] == 1.0).mean()) < 0.03
+    with pytest.raises(ValueError, match="partition"):
+        WindowSampler(frames, points, [10, 1000], 3, group_frames=[10, 999])

@@ -105,3 +105,21 @@ def test_training_windows_of_a_long_motion_all_get_cameras(clips):
     sampler = ProjectedWindowSampler.from_motion(circle_walk(clips), 27, seed=0)
     slopes, points = sampler.sample(256)
     assert np.isfinite(slopes).all() and points[..., 2].min() >= 1.0
+
+
+def test_nothing_left_to_project_writes_an_empty_pair_store_that_training_skips(tmp_path):
+    from posetriplet.config import load_config
+    from posetriplet.estimator.jobs import train_files
+    from posetriplet.errors import InputError
+    from posetriplet.projector.project import project_files
+    from posetriplet.store import MotionSet, read_store, write_store
+
+    n = 20
+    failing = MotionSet(["a"], [n], {"joints_3d": np.zeros((n, 17, 3), np.float32),
+                                     "fail_safe": np.ones(n, np.uint8)}, {"fps": np.array([30.0])})
+    write_store(tmp_path / "sim.zarr", failing)
+    config = load_config("smoke")
+    result = project_files(tmp_path / "sim.zarr", None, tmp_path / "pairs.zarr", config, progress=False)
+    assert result.info["empty"] and len(read_store(tmp_path / "pairs.zarr")) == 0
+    with pytest.raises(InputError, match="every pair store is empty"):
+        train_files([tmp_path / "pairs.zarr"], tmp_path / "x.pt", config, progress=False)
