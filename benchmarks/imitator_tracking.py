@@ -1,24 +1,34 @@
-"""Tracking of real motion: the learned policy against the no-learning baseline, clean and noisy.
+"""Tracking of clean demo motion the policy did not train on: learned policy against the controller it is cloned from.
 
-On every clip of the demo mocap (retargeted to the humanoid, 30 Hz):
+The demo mocap (``data/deepmimic_h36m17.npz``, at 30 Hz, on the humanoid fitted to it: clean mocap
+comes with its subject) is split by clip: ``--held-out`` clips are never trained on, the others are.
 
-1. the no-learning controller of the task (PD tracking + PD root wrench,
-   :class:`posetriplet.imitator.baseline.BaselinePolicy`) plays each clip once with fail-safe resets;
-2. a policy is trained with PPO for ``--minutes`` of wall-clock time on this machine (behaviour
-   cloning of that controller first, when the profile's ``ppo.pretrain.frames`` is set; the
-   cloning counts against the time budget), then plays each clip once, deterministically;
-3. a noisy copy of the clips (isotropic Gaussian, ``--noise`` metres per axis, per joint and frame,
-   seeded) is imitated the way the loop imitates estimated motion: the policy is warm-started
-   from step 2 and fine-tuned on the noisy clips for ``--noisy-minutes``, then plays them; the
-   baseline plays them too. The physical plausibility of the noisy input (before) and of the
-   simulated motion (after) is measured with :mod:`posetriplet.metrics`.
+1. the no-learning controller (PD tracking + PD root wrench,
+   :class:`posetriplet.imitator.baseline.BaselinePolicy`, ``--gravity-fraction`` body weights of
+   gravity fed forward) plays every clip once with fail-safe resets;
+2. a policy is trained with PPO on the training clips for ``--minutes`` of wall-clock time
+   (behaviour cloning of that controller first, when the profile's ``ppo.pretrain.frames`` is set;
+   the cloning counts against the time budget), then plays every clip once, deterministically;
+3. with ``--noisy-minutes`` > 0, a noisy copy of the clips (isotropic Gaussian, ``--noise`` metres
+   per axis, per joint and frame, seeded) is imitated the way the loop imitates estimated motion:
+   the policy is warm-started from step 2 and fine-tuned on the noisy training clips, then plays
+   the noisy clips; the controller plays them too.
 
-Reported per controller: the share of clips with zero terminations, tracking MPJPE (simulated vs
-reference world joints, mm; fail-safe frames are counted as terminations, not averaged), mean
-residual root force (N and body weights); on the noisy clips foot skating (m/s), ground
-penetration (mm), floating share and jitter (m/s^3) before vs after. Frame-weighted means.
+Reported for ``learned`` and ``baseline``, on the held-out clips (``held_out``) and on the training
+clips (``trained_on``), clean (and noisy): ``tracking_mpjpe_mm`` (mean distance of the simulated world
+joints to the reference's, fail-safe frames measured on the state that failed), ``tracking_p1_mm``
+(the same root-relative: Human3.6M's P1), ``zero_termination_share``
+and ``terminations`` (fail-safe resets of the profile's termination rule), ``falls`` and
+``zero_fall_share`` (the paper's fall rule, :func:`posetriplet.imitator.rollout.count_falls`),
+``residual_force_bw`` (mean residual root force norm / body weight), ``fail_safe_share``,
+``jitter_ratio`` and ``foot_skating_ratio`` (imitated / reference). Frame-weighted means.
 
-    python benchmarks/imitator_tracking.py [--minutes 20] [--noisy-minutes 5] [--profile default] [--out DIR]
+Variants (the force trade-off): ``--override`` merges a JSON object into the profile, e.g.
+``'{"imitator": {"env": {"root_force_scale": 0.5}, "reward": {"weights": {"residual_force": 0.3}}}}'``.
+
+    python benchmarks/imitator_tracking.py [--minutes 20] [--noisy-minutes 0] [--profile default]
+        [--held-out walker_turn_right1 punch ...] [--gravity-fraction 0.9] [--override JSON] [--out DIR]
+        [--policy CKPT]   (evaluate a trained checkpoint instead of training)
 
 Prints one JSON object as the last line.
 """
@@ -31,6 +41,7 @@ import json
 import os
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -38,33 +49,37 @@ import numpy as np  # noqa: E402
 
 from posetriplet.config import load_config, to_dict  # noqa: E402
 from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
+from posetriplet.humanoid import Humanoid  # noqa: E402
 from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
+from posetriplet.imitator.baseline import BaselineConfig, BaselinePolicy  # noqa: E402
 from posetriplet.imitator.batched_env import BatchedImitationEnv  # noqa: E402
-from posetriplet.imitator.imitate import baseline_controller, make_humanoid  # noqa: E402
 from posetriplet.imitator.ppo import train_ppo  # noqa: E402
-from posetriplet.imitator.rollout import physics_metrics, policy_of, rollout_references  # noqa: E402
+from posetriplet.imitator.rollout import count_falls, policy_of, rollout_references  # noqa: E402
 from posetriplet.store import MotionSet  # noqa: E402
 
-KEYS = ("zero_termination_share", "terminations", "diverged", "tracking_mpjpe", "residual_force",
-        "residual_force_body_weights", "foot_skating", "ground_penetration", "floating", "jitter")
+#: Clips never trained on: walking turns, an upper-body motion, running, dancing.
+HELD_OUT = ("walker_turn_right1", "walker_turn_left1", "punch", "run", "dance_b")
 
 
-def summary(rollout) -> dict:
+def ratio(a: float, b: float) -> float:
+    return float(a / b) if b and np.isfinite(a) and np.isfinite(b) else float("nan")
+
+
+def measure(rollout, falls) -> dict:
     s = rollout.summary
-    out = {k: s[k] for k in KEYS}
-    out["tracking_mpjpe_mm"] = 1000 * out.pop("tracking_mpjpe")
-    out["ground_penetration_mm"] = 1000 * out.pop("ground_penetration")
-    return out
-
-
-def input_physics(motion: MotionSet) -> dict:
-    """Frame-weighted physics metrics of a store's ``joints_3d`` (the imitator's input)."""
-    fps = motion.sequence_fps()
-    per = [physics_metrics(j, float(f)) for j, f in zip(motion.split("joints_3d"), fps)]
-    w = motion.lengths.astype(float)
-    out = {k: float(np.average([p[k] for p in per], weights=w)) for k in per[0]}
-    out["ground_penetration_mm"] = 1000 * out.pop("ground_penetration")
-    return out
+    return {
+        "tracking_mpjpe_mm": 1000 * s["tracking_mpjpe"],
+        "tracking_p1_mm": 1000 * s["tracking_mpjpe_root_relative"],
+        "zero_termination_share": s["zero_termination_share"],
+        "terminations": s["terminations"], "falls": falls["falls"], "zero_fall_share": falls["zero_fall_share"],
+        "residual_force_bw": s["residual_force_body_weights"], "fail_safe_share": s["fail_safe_share"],
+        "jitter_ratio": ratio(s["jitter"], s["reference_jitter"]),
+        "foot_skating_ratio": ratio(s["foot_skating"], s["reference_foot_skating"]),
+        "diverged": s["diverged"], "per_clip": {r["name"]: {"terminations": r["terminations"],
+                                                             "mpjpe_mm": round(1000 * r["tracking_mpjpe"], 1),
+                                                             "force_bw": round(r["residual_force_body_weights"], 3)}
+                                                for r in rollout.measured},
+    }
 
 
 def noisy_copy(motion: MotionSet, sigma: float, seed: int) -> MotionSet:
@@ -75,94 +90,127 @@ def noisy_copy(motion: MotionSet, sigma: float, seed: int) -> MotionSet:
                      {"fps": motion.sequence_fps()}, fps=motion.fps)
 
 
-def per_clip(rollout) -> dict:
-    return {r["name"]: {"terminations": r["terminations"], "mpjpe_mm": round(1000 * r["tracking_mpjpe"], 1),
-                        "force_bw": round(r["residual_force_body_weights"], 3)} for r in rollout.per_sequence}
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/deepmimic_h36m17.npz")
     parser.add_argument("--profile", default="default")
     parser.add_argument("--minutes", type=float, default=20.0, help="wall-clock training budget")
-    parser.add_argument("--noisy-minutes", type=float, default=5.0, help="fine-tuning budget on the noisy clips")
+    parser.add_argument("--noisy-minutes", type=float, default=0.0, help="fine-tuning budget on the noisy clips")
     parser.add_argument("--noise", type=float, default=0.02, help="jitter std per axis (m)")
+    parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
+    parser.add_argument("--gravity-fraction", type=float, default=BaselineConfig.gravity_fraction,
+                        help="gravity feed-forward of the controller (cloned and compared with)")
+    parser.add_argument("--override", default="{}", help="JSON merged into the profile")
+    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--policy", default=None, help="evaluate this checkpoint instead of training one")
     parser.add_argument("--out", default="artifacts/benchmarks/imitator_tracking")
     args = parser.parse_args()
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
-    config = load_config(args.profile, {"ppo": {"budget": {"max_minutes": args.minutes,
-                                                           "total_frames": 10 ** 9}}})
-    humanoid = make_humanoid(config)
+    overrides = json.loads(args.override)
+    budget = {"ppo": {"budget": {"max_minutes": args.minutes, "total_frames": 10 ** 9}}}
+    config = load_config(args.profile, _merge(overrides, budget))
+    seed = config.seed if args.seed is None else args.seed
     sim = config.imitator
     demo = load_demo_mocap(args.data, fps=sim.env.control_fps)
-    references = references_from_motion_set(demo, humanoid, sim.env.control_fps, source=args.data)
-    noisy = noisy_copy(demo, args.noise, seed=0)
-    noisy_refs = references_from_motion_set(noisy, humanoid, sim.env.control_fps, source="noisy demo")
+    humanoid = Humanoid.from_motion(demo.split("joints_3d"), sim.humanoid)
+    unknown = sorted(set(args.held_out) - set(demo.names))
+    if unknown:
+        raise SystemExit(f"unknown clips {unknown}; the demo has {demo.names}")
+    held = [i for i, n in enumerate(demo.names) if n in args.held_out]
+    train = [i for i, n in enumerate(demo.names) if n not in args.held_out]
+    sets = {"held_out": demo.select(held), "trained_on": demo.select(train)}
+    clean = {k: references_from_motion_set(m, humanoid, sim.env.control_fps, source=k) for k, m in sets.items()}
+    noisy = {}
+    if args.noisy_minutes > 0:
+        noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0), humanoid, sim.env.control_fps,
+                                               source=f"noisy {k}") for k, m in sets.items()}
     envs = config.imitate.rollout_envs
+    controller_config = BaselineConfig(gravity_fraction=args.gravity_fraction)
+
+    def controller(env):
+        return BaselinePolicy(env.task, controller_config)
 
     def play(refs, policy=None, make_policy=None):
-        return rollout_references(policy, refs, sim, humanoid=humanoid, num_envs=envs, progress=False,
-                                  make_policy=make_policy)
+        kw = dict(humanoid=humanoid, num_envs=envs, progress=False, make_policy=make_policy)
+        return measure(rollout_references(policy, refs, sim, **kw), count_falls(policy, refs, sim, **kw))
 
     t = time.perf_counter()
-    base_clean = play(references, make_policy=baseline_controller)
-    base_noisy = play(noisy_refs, make_policy=baseline_controller)
-    baseline_seconds = time.perf_counter() - t
+    result = {"baseline": {k: {"clean": play(r, make_policy=controller)} for k, r in clean.items()}}
+    for k, r in noisy.items():
+        result["baseline"][k]["noisy"] = play(r, make_policy=controller)
+    result["baseline"]["seconds"] = time.perf_counter() - t
 
     def env_on(refs):
-        return lambda n, seed: BatchedImitationEnv(refs, sim, n, seed=seed, humanoid=humanoid, mode="train")
+        return lambda n, s: BatchedImitationEnv(refs, sim, n, seed=s, humanoid=humanoid, mode="train")
 
     def log(r):
-        print(f"batch {r['batch']:4d} frames {r['frames']:8d} reward {r['reward']:.3f} "
-              f"ep_len {r['episode_length']:.0f} fps {r['fps']:.0f}", flush=True)
+        print(f"batch {r['batch']:4d} frames {r['frames']:8d} reward {r['reward']:.3f} ep_len "
+              f"{r['episode_length']:.0f} force-term {r.get('reward_terms', {}).get('residual_force', float('nan')):.3f} "
+              f"fps {r['fps']:.0f}", flush=True)
 
-    training = train_ppo(env_on(references), config.ppo, seed=config.seed, checkpoint_path=out_dir / "policy.pt",
-                         run_config=to_dict(config), controller=baseline_controller, log=log)
-    learned_clean = play(references, policy_of(training.model.eval()))
-    clean_policy_on_noisy = play(noisy_refs, policy_of(training.model))
-    noisy_config = dataclasses.replace(config.ppo, budget=dataclasses.replace(
-        config.ppo.budget, max_minutes=args.noisy_minutes))
-    finetune = train_ppo(env_on(noisy_refs), noisy_config, seed=config.seed + 1, init=out_dir / "policy.pt",
-                         checkpoint_path=out_dir / "policy_noisy.pt", run_config=to_dict(config), log=log)
-    learned_noisy = play(noisy_refs, policy_of(finetune.model.eval()))
+    if args.policy:
+        from posetriplet.imitator.checkpoint import load_checkpoint
 
-    result = {
+        ckpt = load_checkpoint(args.policy)
+        training = SimpleNamespace(model=ckpt.model, history=ckpt.history, frames=ckpt.frames, stopped_by="loaded",
+                                   timing={k: float("nan") for k in ("total", "frames_per_second", "simulation",
+                                                                     "policy", "advantage", "update")},
+                                   pretrain=None)
+    else:
+        training = train_ppo(env_on(clean["trained_on"]), config.ppo, seed=seed,
+                             checkpoint_path=out_dir / "policy.pt", run_config=to_dict(config), controller=controller,
+                             log=log, progress=False)
+    policy = policy_of(training.model.eval())
+    result["learned"] = {k: {"clean": play(r, policy)} for k, r in clean.items()}
+    finetune = None
+    if noisy:
+        noisy_config = dataclasses.replace(config.ppo, budget=dataclasses.replace(
+            config.ppo.budget, max_minutes=args.noisy_minutes))
+        finetune = train_ppo(env_on(noisy["trained_on"]), noisy_config, seed=seed + 1,
+                             init=args.policy or out_dir / "policy.pt",
+                             checkpoint_path=out_dir / "policy_noisy.pt", run_config=to_dict(config), log=log,
+                             progress=False)
+        tuned = policy_of(finetune.model.eval())
+        for k, r in noisy.items():
+            result["learned"][k]["noisy"] = play(r, tuned)
+
+    history = training.history
+    result.update({
         "machine": {"cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg()},
-        "clips": len(references), "frames": int(sum(len(r) for r in references)),
-        "budget_minutes": args.minutes, "noise_m": args.noise,
+        "profile": args.profile, "override": overrides, "gravity_fraction": args.gravity_fraction,
+        "held_out_clips": [demo.names[i] for i in held], "trained_on_clips": [demo.names[i] for i in train],
+        "budget_minutes": args.minutes, "seed": seed,
         "training": {
-            "ppo_frames": training.frames, "stopped_by": training.stopped_by,
-            "seconds": training.timing["total"], "ppo_frames_per_second": training.timing["frames_per_second"],
+            "ppo_frames": training.frames, "stopped_by": training.stopped_by, "seconds": training.timing["total"],
+            "ppo_frames_per_second": training.timing["frames_per_second"],
             "time_split": {k: training.timing[k] for k in ("simulation", "policy", "advantage", "update")},
-            "pretrain": training.pretrain, "batches": len(training.history),
-            "reward_first_last": [training.history[0]["reward"], training.history[-1]["reward"]],
+            "pretrain": training.pretrain, "batches": len(history),
+            "reward_first_last": [history[0]["reward"], history[-1]["reward"]] if history else None,
+            "residual_force_term_first_last": [h.get("reward_terms", {}).get("residual_force")
+                                               for h in (history[0], history[-1])] if history else None,
         },
-        "noisy_finetune": {"ppo_frames": finetune.frames, "seconds": finetune.timing["total"],
-                           "reward_first_last": [finetune.history[len(training.history)]["reward"],
-                                                 finetune.history[-1]["reward"]]},
-        "baseline": {"clean": summary(base_clean), "noisy": summary(base_noisy), "seconds": baseline_seconds},
-        "learned": {"clean": summary(learned_clean), "noisy": summary(learned_noisy),
-                    "noisy_without_finetune": summary(clean_policy_on_noisy)},
-        "noisy_input": input_physics(noisy), "clean_input": input_physics(demo),
-        "per_clip": {"baseline": per_clip(base_clean), "learned": per_clip(learned_clean)},
-    }
-    b, lc = result["baseline"]["clean"], result["learned"]["clean"]
-    result["beats_baseline"] = {
-        "zero_termination_share": lc["zero_termination_share"] >= b["zero_termination_share"],
-        "tracking_mpjpe": lc["tracking_mpjpe_mm"] < b["tracking_mpjpe_mm"],
-        "residual_force": lc["residual_force"] < b["residual_force"],
-    }
-    before, after = result["noisy_input"], result["learned"]["noisy"]
-    result["noisy_drops"] = {k: after[k] < before[k] for k in ("foot_skating", "ground_penetration_mm", "jitter")}
-    for name, s in (("baseline", b), ("learned", lc)):
-        print(f"{name:9s} zero-term {s['zero_termination_share']:.2f}  MPJPE {s['tracking_mpjpe_mm']:.1f} mm  "
-              f"force {s['residual_force']:.0f} N ({s['residual_force_body_weights']:.2f} bw)")
-    print("noisy before", {k: round(v, 4) for k, v in before.items()})
-    print("noisy after ", {k: round(after[k], 4) for k in before})
+    })
+    if finetune is not None:
+        result["noisy_finetune"] = {"ppo_frames": finetune.frames, "seconds": finetune.timing["total"],
+                                    "noise_m": args.noise}
+    for name in ("baseline", "learned"):
+        for split in ("held_out", "trained_on"):
+            s = result[name][split]["clean"]
+            print(f"{name:8s} {split:10s} world {s['tracking_mpjpe_mm']:6.1f} mm  P1 {s['tracking_p1_mm']:5.1f} mm  zero-term "
+                  f"{s['zero_termination_share']:.2f} ({s['terminations']})  falls {s['falls']}  "
+                  f"force {s['residual_force_bw']:.2f} bw  jitter x{s['jitter_ratio']:.2f}  "
+                  f"skating x{s['foot_skating_ratio']:.2f}")
     (out_dir / "result.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result))
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 if __name__ == "__main__":

@@ -49,6 +49,9 @@ key                   shape, dtype    meaning
 ``("info", "active")``   (N,) bool       rollout mode: False once the env has no clip
                                       left to play (its data is padding)
 ``("info", "reward_terms")`` (N, K) f32  each reward term, ``env.reward_term_names``
+``("info", "applied_action")`` (N, A) f32  the action the task applied: the policy's,
+                                      plus the no-learning controller's with
+                                      ``env.base_controller``, clipped to [-1, 1]
 ====================  ==============  ===================================================
 
 Modes:
@@ -153,6 +156,12 @@ class BatchedImitationEnv(EnvBase):
         self.num_diverged = 0
         self._queue = 0
         self._obs = None
+        self._applied = np.zeros((N, self.action_size))
+        self.controller = None
+        if config.env.base_controller:
+            from .baseline import BaselinePolicy
+
+            self.controller = BaselinePolicy(self.task)
         self._make_specs()
         self._set_seed(seed)
 
@@ -170,6 +179,7 @@ class BatchedImitationEnv(EnvBase):
             diverged=Categorical(2, (N,), dtype=torch.bool, device=dev),
             active=Categorical(2, (N,), dtype=torch.bool, device=dev),
             reward_terms=Unbounded((N, len(TERM_NAMES)), dtype=torch.float32, device=dev),
+            applied_action=Unbounded((N, self.action_size), dtype=torch.float32, device=dev),
             shape=(N,), device=dev)
         self.observation_spec = Composite(
             observation=Unbounded((N, self.observation_size), dtype=torch.float32, device=dev),
@@ -264,7 +274,11 @@ class BatchedImitationEnv(EnvBase):
         action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
         if not np.isfinite(action).all():
             action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
+        if self.controller is not None:
+            # (a copy: the controller caches kinematics by the identity of its qpos argument)
+            action = action + self.controller.actions(self._qpos.copy(), self._qvel.copy(), self.seq, self.frame)
         action = np.clip(action, -1.0, 1.0)
+        self._applied = action
         task = self.task
         target, wrench = task.control(action, self._qpos, self.seq, self.frame)
         self._ctrl[:] = target
@@ -332,6 +346,7 @@ class BatchedImitationEnv(EnvBase):
             "diverged": torch.as_tensor(diverged, device=dev),
             "active": torch.as_tensor(self.active.copy(), device=dev),
             "reward_terms": f32(terms if terms is not None else np.zeros((N, len(TERM_NAMES)))),
+            "applied_action": f32(self._applied if not reset else np.zeros((N, self.action_size))),
         }, batch_size=[N], device=dev)
         out = TensorDict({
             "observation": f32(obs),

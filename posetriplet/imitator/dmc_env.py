@@ -60,6 +60,11 @@ class ImitationDMTask(base.Task):
         self._queue = 0
         self._action = np.zeros((1, self.task.action_size))
         self._result = None
+        self.controller = None
+        if config.env.base_controller:
+            from .baseline import BaselinePolicy
+
+            self.controller = BaselinePolicy(self.task)
 
     # dm_control (and DMControlWrapper.set_seed) seeds a task by assigning a RandomState to
     # ``_random``; derive the task's Generator from it.
@@ -113,7 +118,11 @@ class ImitationDMTask(base.Task):
         self._result = None
 
     def before_step(self, action, physics):
-        a = np.clip(np.nan_to_num(np.asarray(action, dtype=np.float64).reshape(1, -1)), -1, 1)
+        a = np.nan_to_num(np.asarray(action, dtype=np.float64).reshape(1, -1), nan=0.0, posinf=1.0, neginf=-1.0)
+        if self.controller is not None:  # residual policy learning, as the batched driver
+            a = a + self.controller.actions(physics.data.qpos[None].copy(), physics.data.qvel[None].copy(),
+                                            self.seq, self.frame)
+        a = np.clip(a, -1, 1)
         self._action = a
         qpos = physics.data.qpos[None]
         target, wrench = self.task.control(a, qpos, self.seq, self.frame)

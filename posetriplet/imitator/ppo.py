@@ -320,8 +320,11 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             group["lr"] = lr
     loss_module, gae = _loss_module(model, config.loss)
     pretrain = None
+    # An environment that adds the controller itself (``env.base_controller``) starts PPO at
+    # the controller with a zero action: cloning it would count its action twice.
+    adds_controller = getattr(base_env, "controller", None) is not None
     if (checkpoint is None or config.pretrain.on_warm_start) and config.pretrain.frames > 0 \
-            and controller is not None:
+            and controller is not None and not adds_controller:
         pretrain = clone_controller(model, env, controller(env), config.pretrain, seed=seed, progress=progress)
     prior_frames = checkpoint.frames if checkpoint is not None else 0
     history: list[dict] = list(checkpoint.history) if checkpoint is not None else []

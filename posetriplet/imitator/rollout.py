@@ -1,12 +1,20 @@
 """Deterministic rollouts of a policy into simulated motion.
 
 :func:`rollout_references` plays every reference clip once, from its first frame to its last,
-with the deterministic policy (``tanh`` of the Gaussian mean) on the batched environment in
-``rollout`` mode: a fall or deviation re-initialises the humanoid from the reference at the
-current frame (fail-safe) and counts one termination for the clip (the paper's "termination
-number"); a diverging simulation is reset by the environment and counted apart. Every frame
-of every clip is recorded from the simulator: world joints, ``qpos``, ``qvel``, the residual
-root wrench the policy applied, and the reward.
+with the deterministic policy (the clipped Gaussian mean) on the batched environment in
+``rollout`` mode: a termination (``termination.rule``: a deviation by default, or a fall)
+re-initialises the humanoid from the reference at the current frame (fail-safe) and counts one
+termination for the clip; a diverging simulation is reset by the environment and counted apart.
+Every frame of every clip is recorded from the simulator: world joints, ``qpos``, ``qvel``, the
+residual root wrench the policy applied, and the reward. :func:`count_falls` does the same
+under the paper's fall rule and counts the falls (the paper's termination number).
+
+Tracking error (``tracking_mpjpe``, metres): the mean joint distance between the simulation and
+the reference over frames 1..T-1, where a fail-safe frame counts with the state that failed
+(before the reset; the stored frame is the reference itself), so a clip that fails every step
+reports the error it failed with, not about 0. ``fail_safe_share`` is the share of frames 1..T-1
+that are fail-safe resets. A clip whose every step diverged has no simulated state to measure:
+its error is NaN and it is left out of the store (``untracked``), but its terminations count.
 
 :func:`rollout_round0` is the loop's start, before any reference pose exists: each of
 ``num_sequences`` humanoids follows one seeded random root path until the path ends or it
@@ -16,8 +24,8 @@ falling itself, are cut).
 Both return a :class:`Rollout`: the simulated :class:`~posetriplet.store.MotionSet` (frames
 ``joints_3d``, ``qpos``, ``qvel``, ``reference_joints_3d``, ``residual_wrench`` (force, torque; N, N m) and ``fail_safe``
 (1 where the frame is a fail-safe reset) extras;
-sequences ``fps``, ``terminations`` and per-sequence physics metrics) plus summary metrics.
-A sequence holding any non-finite value is dropped and counted, never written.
+sequences ``fps``, ``terminations``, ``fail_safe_share`` and per-sequence physics metrics) plus
+summary metrics. A sequence holding any non-finite value is dropped and counted, never written.
 """
 
 from __future__ import annotations
@@ -74,8 +82,9 @@ def physics_metrics(joints: np.ndarray, fps: float) -> dict:
 
 
 def _wrench_of(env, action: np.ndarray) -> np.ndarray:
-    """Residual root force and torque (N, N m) of normalised actions, in the heading frame,
-    as the environment applies them (non-finite actions are zeroed there, and here)."""
+    """Residual root force and torque (N, N m), in the heading frame, of the actions the
+    environment applied (``("info", "applied_action")``: the policy's, plus the controller's
+    with ``env.base_controller``; non-finite ones are zeroed there, and here)."""
     task = env.task
     action = np.nan_to_num(np.asarray(action, dtype=np.float64), nan=0.0, posinf=1.0, neginf=-1.0)
     return np.clip(action[:, task.num_hinges:], -1.0, 1.0) * task.wrench_scale
@@ -255,7 +264,7 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
             td["action"] = _act(policy, td)
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
-            record(nxt, np.ones(num_envs, dtype=bool), out["action"].numpy(), nxt["reward"].numpy()[:, 0])
+            record(nxt, np.ones(num_envs, dtype=bool), nxt["info", "applied_action"].numpy(), nxt["reward"].numpy()[:, 0])
             done = nxt["done"].numpy()[:, 0]
             if done.any():
                 record(td, done)
@@ -324,7 +333,7 @@ def rollout_round0(policy: Policy | None, config, *, humanoid, num_sequences: in
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
             ids = np.flatnonzero(running)
-            w = _wrench_of(env, out["action"].numpy())
+            w = _wrench_of(env, nxt["info", "applied_action"].numpy())
             put(nxt, ids, w, nxt["reward"].numpy()[:, 0])
             diverged[ids] += nxt["info", "diverged"].numpy()[ids]
             done = nxt["done"].numpy()[:, 0]

@@ -86,6 +86,11 @@ class EnvConfig:
     """Std (rad) of noise added to the hinge angles at reference state initialisation (train)."""
     max_joint_speed: float = 100.0
     """A simulation whose joints move faster than this (m/s) counts as diverged."""
+    base_controller: bool = False
+    """Residual policy learning: add the no-learning controller's action (PD root wrench,
+    :class:`~.baseline.BaselinePolicy`) to the policy's before applying it, so that a zero
+    action is that controller and the policy learns corrections to it. The residual-force
+    reward and the residual force reported are those of the applied (summed, clipped) wrench."""
 
 
 @dataclass(frozen=True)

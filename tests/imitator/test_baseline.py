@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from posetriplet.imitator.baseline import BaselinePolicy
@@ -42,3 +43,22 @@ def test_baseline_tracks_walk_and_beats_pd_alone(refs, config, humanoid):
     err_pd, terminations_pd, force_pd = track(env, pd_only, steps)
     assert err_pd > 3 * err or terminations_pd > 0
     assert force_pd == 0.0
+
+
+def test_base_controller_env_makes_a_zero_action_the_controller(refs, config, humanoid):
+    import dataclasses
+
+    from posetriplet.imitator.rollout import rollout_references
+
+    clips = refs[:2]
+    residual = dataclasses.replace(config, env=dataclasses.replace(config.env, base_controller=True))
+    zero = lambda td: torch.zeros(td.shape[0], humanoid.num_hinges + 6)  # noqa: E731
+    on = rollout_references(zero, clips, residual, humanoid=humanoid, num_envs=2, progress=False)
+    off = rollout_references(None, clips, config, humanoid=humanoid, num_envs=2, progress=False,
+                             make_policy=lambda env: BaselinePolicy(env.task))
+    # (to float32 rounding: as a policy, the controller's action passes through a float32 tensor)
+    np.testing.assert_allclose(on.motion.frames["qpos"], off.motion.frames["qpos"], atol=1e-6)
+    # the force reported (and penalised) is the applied one, the controller's included
+    assert on.summary["residual_force_body_weights"] == pytest.approx(off.summary["residual_force_body_weights"])
+    assert on.summary["residual_force_body_weights"] > 0.5
+    assert on.summary["reward"] == pytest.approx(off.summary["reward"])

@@ -15,9 +15,13 @@ def test_dm_control_driver_specs(refs, config, humanoid):
         refs, config, 1, humanoid=humanoid).observation_size
 
 
-@pytest.mark.parametrize("with_refs, mode", [(True, "train"), (False, "train"), (True, "rollout")])
-def test_drivers_agree_step_for_step(refs, config, humanoid, with_refs, mode):
+@pytest.mark.parametrize("with_refs, mode, base_controller", [(True, "train", False), (False, "train", False),
+                                                             (True, "rollout", False), (True, "train", True)])
+def test_drivers_agree_step_for_step(refs, config, humanoid, with_refs, mode, base_controller):
+    import dataclasses
+
     references = refs if with_refs else None
+    config = dataclasses.replace(config, env=dataclasses.replace(config.env, base_controller=base_controller))
     batched = BatchedImitationEnv(references, config, 1, seed=3, mode=mode, humanoid=humanoid)
     dm = make_dmc_env(references, config, seed=3, mode=mode, humanoid=humanoid)
     td, ts = batched.reset(), dm.reset()
