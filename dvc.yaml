@@ -494,7 +494,7 @@ stages:
     cmd: python stages/diagnose.py --profile ${profile} --round 2 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_2/imitated.zarr --imitate-metrics artifacts/round_2/imitate.json --out artifacts/round_2/diagnosis.json
       --estimated artifacts/round_2/estimated.zarr --reimitate-metrics artifacts/round_2/reimitate.json --hallucinate-metrics
-      artifacts/round_2/hallucinate.json
+      artifacts/round_2/hallucinate.json --hallucinator artifacts/round_2/hallucinator.pt
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -505,12 +505,14 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/hallucinator
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_2/imitated.zarr
     - artifacts/round_2/imitate.json
     - artifacts/round_2/estimated.zarr
     - artifacts/round_2/reimitate.json
     - artifacts/round_2/hallucinate.json
+    - artifacts/round_2/hallucinator.pt
     params:
     - profile
     outs: []
@@ -694,7 +696,7 @@ stages:
     cmd: python stages/diagnose.py --profile ${profile} --round 3 --hidden artifacts/data/train_3d_hidden.zarr --imitated
       artifacts/round_3/imitated.zarr --imitate-metrics artifacts/round_3/imitate.json --out artifacts/round_3/diagnosis.json
       --estimated artifacts/round_3/estimated.zarr --reimitate-metrics artifacts/round_3/reimitate.json --hallucinate-metrics
-      artifacts/round_3/hallucinate.json
+      artifacts/round_3/hallucinate.json --hallucinator artifacts/round_3/hallucinator.pt
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -705,12 +707,14 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/hallucinator
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_3/imitated.zarr
     - artifacts/round_3/imitate.json
     - artifacts/round_3/estimated.zarr
     - artifacts/round_3/reimitate.json
     - artifacts/round_3/hallucinate.json
+    - artifacts/round_3/hallucinator.pt
     params:
     - profile
     outs: []

@@ -214,10 +214,12 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     if k >= 1 and k >= layout.hallucinate_from:
         diagnose_args["reimitate-metrics"] = str(paths.reimitate_metrics(k))
         diagnose_args["hallucinate-metrics"] = str(paths.hallucinate_metrics(k))
-        diagnose_deps += [str(paths.reimitate_metrics(k)), str(paths.hallucinate_metrics(k))]
+        diagnose_args["hallucinator"] = str(paths.hallucinator(k))
+        diagnose_deps += [str(paths.reimitate_metrics(k)), str(paths.hallucinate_metrics(k)), str(paths.hallucinator(k))]
     out.append(Stage(
         name=f"diagnose_r{k}", script="stages/diagnose.py", round=k, args=diagnose_args,
-        deps=tuple(diagnose_deps), metrics=(str(paths.diagnosis(k)),), code=EVALUATION_CODE))
+        deps=tuple(diagnose_deps), metrics=(str(paths.diagnosis(k)),),
+        code=EVALUATION_CODE + (HALLUCINATOR_CODE if hallucinating else ())))
     return out
 
 

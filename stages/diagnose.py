@@ -34,6 +34,25 @@ def imitation_figures(metrics: dict, imitated) -> dict:
     return out
 
 
+def inbetweening_errors(checkpoint_path, hidden) -> dict:
+    """In-betweening error (mm: all joints, pose after root alignment, root) of the round's
+    hallucinator against linear interpolation, on the unlabeled clips' hidden world 3D (one
+    view each: the others hold the same motion), 10 context frames, gaps of 5, 15 and 30."""
+    from posetriplet.hallucinator.checkpoint import load_checkpoint
+    from posetriplet.hallucinator.evaluation import evaluate
+
+    model = load_checkpoint(checkpoint_path).model.eval()
+    first_view = [i for i, n in enumerate(hidden.names) if n.endswith("/cam0")] or list(range(len(hidden)))
+    sequences = [np.asarray(hidden.sequence(i)["joints_3d"], dtype=np.float32) for i in first_view]
+    out = {}
+    for gap, entry in evaluate(model, sequences).items():
+        out[gap] = {"windows": entry["windows"]}
+        for method in ("model", "lerp"):
+            if method in entry:
+                out[gap][method] = {k: entry[method][k] for k in ("mpjpe", "pose", "root")}
+    return out
+
+
 def main():
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--hidden", required=True, help="the unlabeled clips' hidden 3D (prepare stage)")
@@ -42,6 +61,7 @@ def main():
     p.add_argument("--estimated", help="the round's estimates of the unlabeled 2D (rounds >= 1)")
     p.add_argument("--hallucinate-metrics", help="the round's hallucinate JSON (hallucinating rounds)")
     p.add_argument("--reimitate-metrics", help="the round's re-imitation JSON (hallucinating rounds)")
+    p.add_argument("--hallucinator", help="the round's in-betweening checkpoint: scored on the hidden 3D")
     p.add_argument("--out", required=True, help="diagnosis JSON to write")
     args = p.parse_args()
     hidden = read_store(args.hidden)
@@ -57,6 +77,9 @@ def main():
         made = json.load(open(args.hallucinate_metrics))
         result["hallucination"] = {"training_steps": made.get("steps"), "training_seconds": made.get("seconds"),
                                    **(made.get("generation") or {})}
+    if args.hallucinator:
+        result.setdefault("hallucination", {})["inbetweening_on_hidden_3d"] = inbetweening_errors(args.hallucinator,
+                                                                                                  hidden)
     if args.reimitate_metrics:
         reimitation = json.load(open(args.reimitate_metrics))
         result["reimitation"] = {"kept_sequences": reimitation["kept_sequences"],

@@ -19,7 +19,7 @@ from posetriplet.store import atomic_path, read_store
 COLUMNS = ("round", "mpjpe", "pa_mpjpe", "pck150", "auc", "estimated_mpjpe", "estimated_root_error",
            "imitated_mpjpe", "imitation_zero_termination_share", "imitation_falls_per_minute",
            "imitation_residual_force_bw", "imitation_foot_skating", "imitation_jitter_ratio",
-           "hallucinated_kept")
+           "hallucinated_kept", "hallucinator_gap15_mm", "hallucinator_gap30_mm")
 
 
 def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
@@ -35,6 +35,9 @@ def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
            "imitation_foot_skating": imitation.get("foot_skating"),
            "imitation_jitter_ratio": imitation.get("jitter_ratio"),
            "hallucinated_kept": diagnosis.get("reimitation", {}).get("kept_sequences")}
+    inbetweening = diagnosis.get("hallucination", {}).get("inbetweening_on_hidden_3d", {})
+    for gap in ("15", "30"):
+        row[f"hallucinator_gap{gap}_mm"] = inbetweening.get(gap, {}).get("model", {}).get("mpjpe")
     return row
 
 

@@ -54,6 +54,11 @@ class EstimatorConfig:
     """Average the prediction with that of the left/right-mirrored input at inference."""
     num_threads: int = 1
     """CPU threads of torch at inference (0 = torch's default); see :mod:`.threads`."""
+    smoothing: float = 1.0
+    """Standard deviation (frames) of a Gaussian temporal filter on every estimate (0 = none).
+    Measured on round-2 estimates of the unlabeled 2D: P1 / P2 109.2 / 76.9 mm unfiltered,
+    108.9 / 76.9 with 1 frame, 109.9 / 78.4 with 2; jitter 2,947 -> 415 m/s^3 (clean mocap:
+    a few hundred), so the imitator gets a reference it can follow."""
     chunk_frames: int = 8192
     """Inference runs long sequences in chunks of this many output frames (bounds memory)."""
     world: WorldConfig = field(default_factory=WorldConfig)

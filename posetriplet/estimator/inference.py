@@ -95,9 +95,16 @@ def _predict(model, slopes, test_flip, chunk_frames):
 
 
 def estimate(model: TemporalModel, slopes: np.ndarray, **kwargs) -> np.ndarray:
-    """Absolute camera-frame joints ``(T, 17, 3)`` of one sequence: pose plus root."""
+    """Absolute camera-frame joints ``(T, 17, 3)`` of one sequence: pose plus root, smoothed in
+    time by a Gaussian of ``model.config.smoothing`` frames (0: as predicted)."""
     pose, root = predict(model, slopes, **kwargs)
-    return pose + root[:, None, :]
+    joints = pose + root[:, None, :]
+    sigma = float(getattr(model.config, "smoothing", 0.0))
+    if sigma > 0 and len(joints) > 1:
+        from scipy.ndimage import gaussian_filter1d
+
+        joints = gaussian_filter1d(joints, sigma, axis=0, mode="nearest")
+    return joints
 
 
 def estimate_sequences(model: TemporalModel, sequences: list[np.ndarray], source=None,

@@ -100,6 +100,7 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
                                    f"{model.config.channels} channels; the config asks for "
                                    f"{est.filter_widths} and {est.channels}")
         model.config = dataclasses.replace(model.config, dropout=est.dropout, test_flip=est.test_flip,
+                                           smoothing=est.smoothing,
                                            world=est.world, chunk_frames=est.chunk_frames,
                                            num_threads=est.num_threads)
         model.dropout = est.dropout
@@ -269,6 +270,7 @@ def estimate_files(model_path: str | Path, input_path: str | Path, out: str | Pa
     model, payload = load_checkpoint(model_path)
     if config is not None:
         model.config = dataclasses.replace(model.config, test_flip=config.estimator.test_flip,
+                                           smoothing=config.estimator.smoothing,
                                            chunk_frames=config.estimator.chunk_frames, world=config.estimator.world,
                                            num_threads=config.estimator.num_threads)
     if test_flip is not None:

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -48,6 +50,7 @@ def test_test_time_flip_makes_the_estimate_mirror_equivariant():
 @pytest.mark.parametrize("T", [1, 5, 26, 27, 60])
 def test_every_length_gets_one_estimate_per_frame_by_edge_padding(T):
     model = random_model((3, 3, 3))
+    model.config = dataclasses.replace(model.config, smoothing=0.0)
     x = slopes(T)
     out = estimate(model, x, test_flip=False)
     assert out.shape == (T, 17, 3) and np.isfinite(out).all()
@@ -57,6 +60,20 @@ def test_every_length_gets_one_estimate_per_frame_by_edge_padding(T):
     with torch.no_grad():
         pose, root = model(torch.from_numpy(padded)[None])
     np.testing.assert_allclose(out, (pose + root[..., None, :])[0].numpy(), atol=1e-5)
+
+
+def test_estimates_are_smoothed_in_time_by_the_configured_gaussian():
+    from scipy.ndimage import gaussian_filter1d
+
+    model = random_model((3, 3, 3))
+    x = slopes(40)
+    model.config = dataclasses.replace(model.config, smoothing=0.0)
+    raw = estimate(model, x, test_flip=False)
+    model.config = dataclasses.replace(model.config, smoothing=1.0)
+    smooth = estimate(model, x, test_flip=False)
+    np.testing.assert_allclose(smooth, gaussian_filter1d(raw, 1.0, axis=0, mode="nearest"), atol=1e-5)
+    jerk = lambda a: np.abs(np.diff(a, 3, axis=0)).mean()  # noqa: E731
+    assert jerk(smooth) < 0.5 * jerk(raw)
 
 
 def test_chunked_inference_equals_one_pass():
