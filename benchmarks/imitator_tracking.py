@@ -46,6 +46,7 @@ from types import SimpleNamespace
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 from posetriplet.config import load_config, to_dict  # noqa: E402
 from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
@@ -99,7 +100,8 @@ def main():
     parser.add_argument("--noise", type=float, default=0.02, help="jitter std per axis (m)")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
     parser.add_argument("--gravity-fraction", type=float, default=BaselineConfig.gravity_fraction,
-                        help="gravity feed-forward of the controller (cloned and compared with)")
+                        help="gravity feed-forward of the controller cloned and compared with (not the one "
+                             "env.base_controller adds: that one is the default)")
     parser.add_argument("--override", default="{}", help="JSON merged into the profile")
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--policy", default=None, help="evaluate this checkpoint instead of training one")
@@ -132,23 +134,29 @@ def main():
     def controller(env):
         return BaselinePolicy(env.task, controller_config)
 
+    def baseline(env):
+        # With env.base_controller the environment adds the controller itself: zero action.
+        if sim.env.base_controller:
+            return lambda td: torch.zeros(td.shape[0], env.action_size)
+        return controller(env)
+
     def play(refs, policy=None, make_policy=None):
         kw = dict(humanoid=humanoid, num_envs=envs, progress=False, make_policy=make_policy)
         return measure(rollout_references(policy, refs, sim, **kw), count_falls(policy, refs, sim, **kw))
 
     t = time.perf_counter()
-    result = {"baseline": {k: {"clean": play(r, make_policy=controller)} for k, r in clean.items()}}
+    result = {"baseline": {k: {"clean": play(r, make_policy=baseline)} for k, r in clean.items()}}
     for k, r in noisy.items():
-        result["baseline"][k]["noisy"] = play(r, make_policy=controller)
+        result["baseline"][k]["noisy"] = play(r, make_policy=baseline)
     result["baseline"]["seconds"] = time.perf_counter() - t
 
     def env_on(refs):
         return lambda n, s: BatchedImitationEnv(refs, sim, n, seed=s, humanoid=humanoid, mode="train")
 
     def log(r):
+        force_term = r.get("reward_terms", {}).get("residual_force", float("nan"))
         print(f"batch {r['batch']:4d} frames {r['frames']:8d} reward {r['reward']:.3f} ep_len "
-              f"{r['episode_length']:.0f} force-term {r.get('reward_terms', {}).get('residual_force', float('nan')):.3f} "
-              f"fps {r['fps']:.0f}", flush=True)
+              f"{r['episode_length']:.0f} force-term {force_term:.3f} fps {r['fps']:.0f}", flush=True)
 
     if args.policy:
         from posetriplet.imitator.checkpoint import load_checkpoint
@@ -198,7 +206,8 @@ def main():
     for name in ("baseline", "learned"):
         for split in ("held_out", "trained_on"):
             s = result[name][split]["clean"]
-            print(f"{name:8s} {split:10s} world {s['tracking_mpjpe_mm']:6.1f} mm  P1 {s['tracking_p1_mm']:5.1f} mm  zero-term "
+            print(f"{name:8s} {split:10s} world {s['tracking_mpjpe_mm']:6.1f} mm  P1 {s['tracking_p1_mm']:5.1f} mm  "
+                  f"zero-term "
                   f"{s['zero_termination_share']:.2f} ({s['terminations']})  falls {s['falls']}  "
                   f"force {s['residual_force_bw']:.2f} bw  jitter x{s['jitter_ratio']:.2f}  "
                   f"skating x{s['foot_skating_ratio']:.2f}")

@@ -45,7 +45,8 @@ from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
 from posetriplet.humanoid import Humanoid  # noqa: E402
 from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
 from posetriplet.imitator.batched_env import BatchedImitationEnv  # noqa: E402
-from posetriplet.imitator.ppo import BudgetConfig, PretrainConfig, build_actor_critic, train_ppo, training_env  # noqa: E402
+from posetriplet.imitator.ppo import (BudgetConfig, PretrainConfig, build_actor_critic, train_ppo,  # noqa: E402
+                                      training_env)
 
 
 def env_seconds() -> dict:

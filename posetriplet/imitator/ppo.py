@@ -367,8 +367,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             steps = 0
             with timeit(_TIMERS["update"]):
                 minibatches.empty()
-                # Only what the loss reads: sampling the whole batch (next observations, info)
-                # cost 4x more than the minibatches themselves (measured on the imitation task).
+                # Only what the loss reads: copying the whole batch (next observations, info)
+                # into the buffer and every minibatch took 4x the time of these five keys.
                 minibatches.extend(flat.select(*_LOSS_KEYS))
                 stop = False
                 for _ in range(config.optim.epochs * per_epoch):

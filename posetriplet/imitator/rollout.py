@@ -264,7 +264,8 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
             td["action"] = _act(policy, td)
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
-            record(nxt, np.ones(num_envs, dtype=bool), nxt["info", "applied_action"].numpy(), nxt["reward"].numpy()[:, 0])
+            record(nxt, np.ones(num_envs, dtype=bool), nxt["info", "applied_action"].numpy(),
+                   nxt["reward"].numpy()[:, 0])
             done = nxt["done"].numpy()[:, 0]
             if done.any():
                 record(td, done)
