@@ -125,7 +125,8 @@ stages:
     - artifacts/round_0/eval.json
   diagnose_r0:
     cmd: python stages/diagnose.py --profile ${profile} --round 0 --hidden artifacts/data/train_3d_hidden.zarr --imitated
-      artifacts/round_0/imitated.zarr --imitate-metrics artifacts/round_0/imitate.json --out artifacts/round_0/diagnosis.json
+      artifacts/round_0/imitated.zarr --imitate-metrics artifacts/round_0/imitate.json --policy artifacts/round_0/policy.pt
+      --out artifacts/round_0/diagnosis.json
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -136,9 +137,13 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_0/imitated.zarr
     - artifacts/round_0/imitate.json
+    - artifacts/round_0/policy.pt
     params:
     - profile
     outs: []
@@ -208,7 +213,8 @@ stages:
     - artifacts/round_1/project.json
   train_r1:
     cmd: python stages/train.py --profile ${profile} --round 1 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
-      --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_1/estimator.pt --metrics artifacts/round_1/train.json
+      --unlabeled artifacts/data/train_2d.zarr --init artifacts/round_0/estimator.pt --out artifacts/round_1/estimator.pt
+      --metrics artifacts/round_1/train.json
     deps:
     - stages/train.py
     - stages/common.py
@@ -222,6 +228,7 @@ stages:
     - artifacts/round_0/pairs.zarr
     - artifacts/round_1/pairs.zarr
     - artifacts/data/train_2d.zarr
+    - artifacts/round_0/estimator.pt
     params:
     - profile
     outs:
@@ -252,8 +259,8 @@ stages:
     - artifacts/round_1/eval.json
   diagnose_r1:
     cmd: python stages/diagnose.py --profile ${profile} --round 1 --hidden artifacts/data/train_3d_hidden.zarr --imitated
-      artifacts/round_1/imitated.zarr --imitate-metrics artifacts/round_1/imitate.json --out artifacts/round_1/diagnosis.json
-      --estimated artifacts/round_1/estimated.zarr
+      artifacts/round_1/imitated.zarr --imitate-metrics artifacts/round_1/imitate.json --policy artifacts/round_1/policy.pt
+      --out artifacts/round_1/diagnosis.json --estimated artifacts/round_1/estimated.zarr
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -264,9 +271,13 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_1/imitated.zarr
     - artifacts/round_1/imitate.json
+    - artifacts/round_1/policy.pt
     - artifacts/round_1/estimated.zarr
     params:
     - profile
@@ -399,8 +410,8 @@ stages:
     - artifacts/round_2/project_hallucinated.json
   train_r2:
     cmd: python stages/train.py --profile ${profile} --round 2 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
-      artifacts/round_2/pairs.zarr artifacts/round_2/pairs_hallucinated.zarr --unlabeled artifacts/data/train_2d.zarr --out
-      artifacts/round_2/estimator.pt --metrics artifacts/round_2/train.json
+      artifacts/round_2/pairs.zarr artifacts/round_2/pairs_hallucinated.zarr --unlabeled artifacts/data/train_2d.zarr --init
+      artifacts/round_1/estimator.pt --out artifacts/round_2/estimator.pt --metrics artifacts/round_2/train.json
     deps:
     - stages/train.py
     - stages/common.py
@@ -416,6 +427,7 @@ stages:
     - artifacts/round_2/pairs.zarr
     - artifacts/round_2/pairs_hallucinated.zarr
     - artifacts/data/train_2d.zarr
+    - artifacts/round_1/estimator.pt
     params:
     - profile
     outs:
@@ -423,7 +435,7 @@ stages:
     - artifacts/round_2/train.json
   train_without_hallucination_r2:
     cmd: python stages/train.py --profile ${profile} --round 2 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
-      artifacts/round_2/pairs.zarr --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_2/estimator_without_hallucination.pt
+      artifacts/round_2/pairs.zarr --unlabeled artifacts/data/train_2d.zarr --init artifacts/round_1/estimator.pt --out artifacts/round_2/estimator_without_hallucination.pt
       --metrics artifacts/round_2/train_without_hallucination.json
     deps:
     - stages/train.py
@@ -439,6 +451,7 @@ stages:
     - artifacts/round_1/pairs.zarr
     - artifacts/round_2/pairs.zarr
     - artifacts/data/train_2d.zarr
+    - artifacts/round_1/estimator.pt
     params:
     - profile
     outs:
@@ -492,9 +505,9 @@ stages:
     - artifacts/round_2/eval.json
   diagnose_r2:
     cmd: python stages/diagnose.py --profile ${profile} --round 2 --hidden artifacts/data/train_3d_hidden.zarr --imitated
-      artifacts/round_2/imitated.zarr --imitate-metrics artifacts/round_2/imitate.json --out artifacts/round_2/diagnosis.json
-      --estimated artifacts/round_2/estimated.zarr --reimitate-metrics artifacts/round_2/reimitate.json --hallucinate-metrics
-      artifacts/round_2/hallucinate.json --hallucinator artifacts/round_2/hallucinator.pt
+      artifacts/round_2/imitated.zarr --imitate-metrics artifacts/round_2/imitate.json --policy artifacts/round_2/policy.pt
+      --out artifacts/round_2/diagnosis.json --estimated artifacts/round_2/estimated.zarr --reimitate-metrics artifacts/round_2/reimitate.json
+      --hallucinate-metrics artifacts/round_2/hallucinate.json --hallucinator artifacts/round_2/hallucinator.pt
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -505,10 +518,14 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
     - posetriplet/hallucinator
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_2/imitated.zarr
     - artifacts/round_2/imitate.json
+    - artifacts/round_2/policy.pt
     - artifacts/round_2/estimated.zarr
     - artifacts/round_2/reimitate.json
     - artifacts/round_2/hallucinate.json
@@ -646,7 +663,8 @@ stages:
   train_r3:
     cmd: python stages/train.py --profile ${profile} --round 3 --pairs artifacts/round_0/pairs.zarr artifacts/round_1/pairs.zarr
       artifacts/round_2/pairs.zarr artifacts/round_3/pairs.zarr artifacts/round_2/pairs_hallucinated.zarr artifacts/round_3/pairs_hallucinated.zarr
-      --unlabeled artifacts/data/train_2d.zarr --out artifacts/round_3/estimator.pt --metrics artifacts/round_3/train.json
+      --unlabeled artifacts/data/train_2d.zarr --init artifacts/round_2/estimator.pt --out artifacts/round_3/estimator.pt
+      --metrics artifacts/round_3/train.json
     deps:
     - stages/train.py
     - stages/common.py
@@ -664,6 +682,7 @@ stages:
     - artifacts/round_2/pairs_hallucinated.zarr
     - artifacts/round_3/pairs_hallucinated.zarr
     - artifacts/data/train_2d.zarr
+    - artifacts/round_2/estimator.pt
     params:
     - profile
     outs:
@@ -694,9 +713,9 @@ stages:
     - artifacts/round_3/eval.json
   diagnose_r3:
     cmd: python stages/diagnose.py --profile ${profile} --round 3 --hidden artifacts/data/train_3d_hidden.zarr --imitated
-      artifacts/round_3/imitated.zarr --imitate-metrics artifacts/round_3/imitate.json --out artifacts/round_3/diagnosis.json
-      --estimated artifacts/round_3/estimated.zarr --reimitate-metrics artifacts/round_3/reimitate.json --hallucinate-metrics
-      artifacts/round_3/hallucinate.json --hallucinator artifacts/round_3/hallucinator.pt
+      artifacts/round_3/imitated.zarr --imitate-metrics artifacts/round_3/imitate.json --policy artifacts/round_3/policy.pt
+      --out artifacts/round_3/diagnosis.json --estimated artifacts/round_3/estimated.zarr --reimitate-metrics artifacts/round_3/reimitate.json
+      --hallucinate-metrics artifacts/round_3/hallucinate.json --hallucinator artifacts/round_3/hallucinator.pt
     deps:
     - stages/diagnose.py
     - stages/common.py
@@ -707,10 +726,14 @@ stages:
     - posetriplet/camera.py
     - posetriplet/evaluation.py
     - posetriplet/metrics.py
+    - posetriplet/imitator
+    - posetriplet/humanoid
+    - posetriplet/metrics.py
     - posetriplet/hallucinator
     - artifacts/data/train_3d_hidden.zarr
     - artifacts/round_3/imitated.zarr
     - artifacts/round_3/imitate.json
+    - artifacts/round_3/policy.pt
     - artifacts/round_3/estimated.zarr
     - artifacts/round_3/reimitate.json
     - artifacts/round_3/hallucinate.json

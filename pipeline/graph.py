@@ -8,6 +8,7 @@ so changing a profile re-runs what it configures.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from pathlib import Path
@@ -80,6 +81,9 @@ class Layout:
     ablation: bool = True
     """Also train the first hallucinating round's estimator without the hallucinated pairs
     and score it (the table's ablation row)."""
+    warm_start: bool = True
+    """Round ``k >= 1``'s estimator starts from round ``k - 1``'s weights and input
+    normalisation (``False``: trained from scratch, as the paper does)."""
 
     @property
     def ablation_round(self) -> int | None:
@@ -122,12 +126,14 @@ def project_stage(name: str, k: int, motion, pairs, info) -> Stage:
         deps=(str(motion), str(paths.TRAIN_2D)), outs=(str(pairs),), logs=(str(info),), code=PROJECTOR_CODE)
 
 
-def train_stage(name: str, k: int, pair_stores: tuple[str, ...], model, metrics) -> Stage:
+def train_stage(name: str, k: int, pair_stores: tuple[str, ...], model, metrics, init=None) -> Stage:
+    warm = {"init": str(init)} if init is not None else {}
     return Stage(
         name=name, script="stages/train.py", round=k,
-        args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), "out": str(model),
+        args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), **warm, "out": str(model),
               "metrics": str(metrics)},
-        deps=(*pair_stores, str(paths.TRAIN_2D)), outs=(str(model),), logs=(str(metrics),), code=ESTIMATOR_CODE)
+        deps=(*pair_stores, str(paths.TRAIN_2D), *warm.values()), outs=(str(model),), logs=(str(metrics),),
+        code=ESTIMATOR_CODE)
 
 
 def evaluate_stage(name: str, k: int, model, estimate, metrics) -> Stage:
@@ -196,18 +202,21 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     imitated_pairs = tuple(str(paths.pairs(j)) for j in rounds)
     hallucinated_pairs = tuple(str(paths.hallucinated_pairs(j)) for j in rounds
                                if j >= 1 and j >= layout.hallucinate_from)
+    init = paths.estimator(k - 1) if layout.warm_start and k >= 1 else None
     out.append(train_stage(f"train_r{k}", k, imitated_pairs + hallucinated_pairs, paths.estimator(k),
-                           paths.train_metrics(k)))
+                           paths.train_metrics(k), init))
     if hallucinating and k == layout.ablation_round:
         # The same round without hallucination: what the hallucinator adds to the estimator.
         out.append(train_stage(f"train_without_hallucination_r{k}", k, imitated_pairs, paths.ablation_estimator(k),
-                               paths.ablation_train_metrics(k)))
+                               paths.ablation_train_metrics(k), init))
         out.append(evaluate_stage(f"evaluate_without_hallucination_r{k}", k, paths.ablation_estimator(k),
                                   paths.ablation_test_estimate(k), paths.ablation_evaluation(k)))
     out.append(evaluate_stage(f"evaluate_r{k}", k, paths.estimator(k), paths.test_estimate(k), paths.evaluation(k)))
     diagnose_args = {"hidden": str(paths.TRAIN_3D_HIDDEN), "imitated": str(paths.imitated(k)),
-                     "imitate-metrics": str(paths.imitate_metrics(k)), "out": str(paths.diagnosis(k))}
-    diagnose_deps = [str(paths.TRAIN_3D_HIDDEN), str(paths.imitated(k)), str(paths.imitate_metrics(k))]
+                     "imitate-metrics": str(paths.imitate_metrics(k)), "policy": str(paths.policy(k)),
+                     "out": str(paths.diagnosis(k))}
+    diagnose_deps = [str(paths.TRAIN_3D_HIDDEN), str(paths.imitated(k)), str(paths.imitate_metrics(k)),
+                     str(paths.policy(k))]
     if k >= 1:
         diagnose_args["estimated"] = str(paths.estimated(k))
         diagnose_deps.append(str(paths.estimated(k)))
@@ -219,7 +228,7 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     out.append(Stage(
         name=f"diagnose_r{k}", script="stages/diagnose.py", round=k, args=diagnose_args,
         deps=tuple(diagnose_deps), metrics=(str(paths.diagnosis(k)),),
-        code=EVALUATION_CODE + (HALLUCINATOR_CODE if hallucinating else ())))
+        code=EVALUATION_CODE + IMITATOR_CODE + (HALLUCINATOR_CODE if hallucinating else ())))
     return out
 
 
@@ -261,7 +270,7 @@ def stages(layout: Layout | int | None = None) -> list[Stage]:
     an int is a number of rounds with the other settings from ``params.yaml``)."""
     if layout is None or isinstance(layout, int):
         base = configured_layout()
-        layout = base if layout is None else Layout(layout, base.hallucinate_from, base.train_on, base.ablation)
+        layout = base if layout is None else dataclasses.replace(base, rounds=layout)
     out = [prepare_stage(), bootstrap_stage()]
     for k in range(layout.rounds):
         out += round_stages(k, layout)
@@ -278,7 +287,8 @@ def configured_layout() -> Layout:
     return Layout(rounds=int(params.get("rounds", defaults.rounds)),
                   hallucinate_from=int(params.get("hallucinate_from", defaults.hallucinate_from)),
                   train_on=str(params.get("train_on", defaults.train_on)),
-                  ablation=bool(params.get("ablation", defaults.ablation)))
+                  ablation=bool(params.get("ablation", defaults.ablation)),
+                  warm_start=bool(params.get("warm_start", defaults.warm_start)))
 
 
 def configured_rounds() -> int:

@@ -12,7 +12,7 @@ made and what re-imitation kept.
 import json
 
 import numpy as np
-from common import parser, run
+from common import config_from, parser, run
 
 from posetriplet.evaluation import against_hidden, camera_frame_joints, up_error_degrees
 from posetriplet.store import atomic_path, read_store
@@ -53,6 +53,24 @@ def inbetweening_errors(checkpoint_path, hidden) -> dict:
     return out
 
 
+def clean_motion_falls(policy_path, hidden, config) -> dict:
+    """The paper's imitator column: falls (``rollout.count_falls``) of the round's policy
+    imitating the unlabeled clips' clean ground-truth motion (one view each)."""
+    from posetriplet.humanoid.retarget import references_from_motion_set
+    from posetriplet.imitator.checkpoint import load_checkpoint
+    from posetriplet.imitator.imitate import make_humanoid
+    from posetriplet.imitator.rollout import count_falls, policy_of
+
+    humanoid = make_humanoid(config)
+    views = [i for i, n in enumerate(hidden.names) if n.endswith("/cam0")] or list(range(len(hidden)))
+    references = references_from_motion_set(hidden.select(views), humanoid, config.imitator.env.control_fps,
+                                            source="hidden 3D")
+    policy = policy_of(load_checkpoint(policy_path).model.eval())
+    falls = count_falls(policy, references, config.imitator, humanoid=humanoid,
+                        num_envs=config.imitate.rollout_envs)
+    return {k: falls[k] for k in ("falls", "zero_fall_share", "falls_per_minute", "clips", "frames", "per_clip")}
+
+
 def main():
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--hidden", required=True, help="the unlabeled clips' hidden 3D (prepare stage)")
@@ -62,6 +80,7 @@ def main():
     p.add_argument("--hallucinate-metrics", help="the round's hallucinate JSON (hallucinating rounds)")
     p.add_argument("--reimitate-metrics", help="the round's re-imitation JSON (hallucinating rounds)")
     p.add_argument("--hallucinator", help="the round's in-betweening checkpoint: scored on the hidden 3D")
+    p.add_argument("--policy", help="the round's imitation policy: its falls on the clean hidden 3D are counted")
     p.add_argument("--out", required=True, help="diagnosis JSON to write")
     args = p.parse_args()
     hidden = read_store(args.hidden)
@@ -77,6 +96,8 @@ def main():
         made = json.load(open(args.hallucinate_metrics))
         result["hallucination"] = {"training_steps": made.get("steps"), "training_seconds": made.get("seconds"),
                                    **(made.get("generation") or {})}
+    if args.policy:
+        result["imitation"]["clean_motion_falls"] = clean_motion_falls(args.policy, hidden, config_from(args))
     if args.hallucinator:
         result.setdefault("hallucination", {})["inbetweening_on_hidden_3d"] = inbetweening_errors(args.hallucinator,
                                                                                                   hidden)

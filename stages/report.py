@@ -17,6 +17,7 @@ from posetriplet.render import render_skeletons
 from posetriplet.store import atomic_path, read_store
 
 COLUMNS = ("round", "mpjpe", "pa_mpjpe", "pck150", "auc", "estimated_mpjpe", "estimated_root_error",
+           "clean_motion_falls",
            "imitated_mpjpe", "imitation_zero_termination_share", "imitation_falls_per_minute",
            "imitation_residual_force_bw", "imitation_foot_skating", "imitation_jitter_ratio",
            "hallucinated_kept", "hallucinator_gap15_mm", "hallucinator_gap30_mm")
@@ -28,6 +29,7 @@ def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
     row = {"round": k, **{c: overall[c] for c in ("mpjpe", "pa_mpjpe", "pck150", "auc")},
            "estimated_mpjpe": diagnosis.get("estimated", {}).get("mpjpe"),
            "estimated_root_error": diagnosis.get("estimated", {}).get("root_error"),
+           "clean_motion_falls": imitation.get("clean_motion_falls", {}).get("falls"),
            "imitated_mpjpe": diagnosis.get("imitated", {}).get("mpjpe"),
            "imitation_zero_termination_share": imitation.get("zero_termination_share"),
            "imitation_falls_per_minute": imitation.get("falls_per_minute"),

@@ -59,6 +59,10 @@ def test_rounds_follow_the_layout():
     assert by_name["report"].args["ablation"] == str(paths.ablation_evaluation(2))
     assert "init" in by_name["hallucinate_r3"].args and "init" not in by_name["hallucinate_r2"].args
     assert "keep-clean-only" in by_name["reimitate_r2"].cmd
+    assert by_name["train_r3"].args["init"] == str(paths.estimator(2)) and "init" not in by_name["train_r0"].args
+    assert str(paths.estimator(2)) in by_name["train_r3"].deps
+    fresh = {s.name: s for s in graph.stages(graph.Layout(rounds=2, warm_start=False))}
+    assert "init" not in fresh["train_r1"].args
     current = {s.name: s for s in graph.stages(graph.Layout(rounds=2, hallucinate_from=1, train_on="current"))}
     assert current["train_r1"].args["pairs"].split() == [str(paths.pairs(1)), str(paths.hallucinated_pairs(1))]
     assert "hallucinate_r1" in current
