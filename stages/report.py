@@ -16,11 +16,11 @@ from common import parser, run
 from posetriplet.render import render_skeletons
 from posetriplet.store import atomic_path, read_store
 
-COLUMNS = ("round", "mpjpe", "pa_mpjpe", "pck150", "auc", "estimated_mpjpe", "estimated_root_error",
-           "clean_motion_falls",
-           "imitated_mpjpe", "imitation_zero_termination_share", "imitation_falls_per_minute",
+COLUMNS = ("round", "mpjpe", "pa_mpjpe", "pck150", "auc", "estimated_mpjpe", "estimated_pa_mpjpe",
+           "estimated_root_error", "clean_motion_falls", "imitated_mpjpe", "imitated_pa_mpjpe", "imitation_zero_termination_share", "imitation_falls_per_minute",
            "imitation_residual_force_bw", "imitation_foot_skating", "imitation_jitter_ratio",
-           "hallucinated_kept", "hallucinator_gap15_mm", "hallucinator_gap30_mm")
+           "hallucinated_kept", "hallucinator_gap15_mm", "hallucinator_gap15_pose_mm", "hallucinator_gap15_root_mm",
+           "hallucinator_gap30_mm", "lerp_gap15_mm", "lerp_gap30_mm")
 
 
 def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
@@ -28,9 +28,11 @@ def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
     imitation = diagnosis.get("imitation", {})
     row = {"round": k, **{c: overall[c] for c in ("mpjpe", "pa_mpjpe", "pck150", "auc")},
            "estimated_mpjpe": diagnosis.get("estimated", {}).get("mpjpe"),
+           "estimated_pa_mpjpe": diagnosis.get("estimated", {}).get("pa_mpjpe"),
            "estimated_root_error": diagnosis.get("estimated", {}).get("root_error"),
            "clean_motion_falls": imitation.get("clean_motion_falls", {}).get("falls"),
            "imitated_mpjpe": diagnosis.get("imitated", {}).get("mpjpe"),
+           "imitated_pa_mpjpe": diagnosis.get("imitated", {}).get("pa_mpjpe"),
            "imitation_zero_termination_share": imitation.get("zero_termination_share"),
            "imitation_falls_per_minute": imitation.get("falls_per_minute"),
            "imitation_residual_force_bw": imitation.get("residual_force_body_weights"),
@@ -39,7 +41,11 @@ def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
            "hallucinated_kept": diagnosis.get("reimitation", {}).get("kept_sequences")}
     inbetweening = diagnosis.get("hallucination", {}).get("inbetweening_on_hidden_3d", {})
     for gap in ("15", "30"):
-        row[f"hallucinator_gap{gap}_mm"] = inbetweening.get(gap, {}).get("model", {}).get("mpjpe")
+        model = inbetweening.get(gap, {}).get("model", {})
+        row[f"hallucinator_gap{gap}_mm"] = model.get("mpjpe")
+        row[f"lerp_gap{gap}_mm"] = inbetweening.get(gap, {}).get("lerp", {}).get("mpjpe")
+    model15 = inbetweening.get("15", {}).get("model", {})
+    row["hallucinator_gap15_pose_mm"], row["hallucinator_gap15_root_mm"] = model15.get("pose"), model15.get("root")
     return row
 
 
@@ -54,19 +60,19 @@ def plot_rounds(rows: list[dict], oracle: dict | None, out) -> None:
     rounds = [r["round"] for r in rows]
     ax.plot(rounds, [r["mpjpe"] for r in rows], "o-", label="test P1")
     ax.plot(rounds, [r["pa_mpjpe"] for r in rows], "s-", label="test P2")
-    est = [(r["round"], r["estimated_mpjpe"]) for r in rows if r["estimated_mpjpe"] is not None]
+    est = [(r["round"], r["estimated_pa_mpjpe"]) for r in rows if r["estimated_pa_mpjpe"] is not None]
     if est:
-        ax.plot(*zip(*est), "^--", label="estimates of the unlabeled 2D, P1")
-    imi = [(r["round"], r["imitated_mpjpe"]) for r in rows if r["imitated_mpjpe"] is not None]
+        ax.plot(*zip(*est), "^--", label="estimates of the unlabeled 2D, P2")
+    imi = [(r["round"], r["imitated_pa_mpjpe"]) for r in rows if r["imitated_pa_mpjpe"] is not None]
     if imi:
-        ax.plot(*zip(*imi), "v--", label="imitated motion, P1")
+        ax.plot(*zip(*imi), "v--", label="imitated motion, P2")
     if oracle is not None:
         ax.axhline(oracle["mpjpe"], color="k", ls=":", label=f"oracle P1 ({oracle['mpjpe']:.0f} mm)")
     ax.set_xlabel("round")
     ax.set_ylabel("mm")
     ax.set_xticks(rounds)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     ax.set_title("Co-evolution: error by round")
     fig.tight_layout()
     with atomic_path(out) as tmp:
