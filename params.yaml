@@ -13,3 +13,6 @@ ablation: true
 # Round k >= 1's estimator starts from round k-1's (measured on round 3: test P1 88.4 mm from
 # scratch, 84.9 warm-started).
 warm_start: true
+# Processes each estimator training stage (train_r*, oracle) runs on, data-parallel under
+# torchrun (gloo on CPU, NCCL on CUDA; docs/scale-out.md). 1: one process.
+train_processes: 1

@@ -36,10 +36,14 @@ class Stage:
     plots: tuple[str, ...] = ()
     code: tuple[str, ...] = ()
     round: int | None = None
+    processes: int = 1
+    """Processes of a data-parallel training stage (> 1: launched by torchrun)."""
 
     @property
     def cmd(self) -> str:
-        parts = [f"python {self.script}", "--profile ${profile}"]
+        launcher = "python" if self.processes <= 1 else \
+            f"python -m torch.distributed.run --standalone --nproc_per_node={self.processes}"
+        parts = [f"{launcher} {self.script}", "--profile ${profile}"]
         if self.round is not None:
             parts.append(f"--round {self.round}")
         parts += [f"--{k} {v}" if v != "" else f"--{k}" for k, v in self.args.items()]
@@ -84,6 +88,9 @@ class Layout:
     warm_start: bool = True
     """Round ``k >= 1``'s estimator starts from round ``k - 1``'s weights and input
     normalisation (``False``: trained from scratch, as the paper does)."""
+    train_processes: int = 1
+    """Processes each estimator training stage (``train_r*``, ``oracle``) runs on, data-parallel
+    under torchrun (``posetriplet/estimator/distributed.py``); 1: one process."""
 
     @property
     def ablation_round(self) -> int | None:
@@ -96,6 +103,8 @@ class Layout:
             raise ValueError(f"the pipeline needs at least one round, got {self.rounds}")
         if self.train_on not in ("all", "current"):
             raise ValueError(f"train_on must be 'all' or 'current', got {self.train_on!r}")
+        if self.train_processes < 1:
+            raise ValueError(f"train_processes must be at least 1, got {self.train_processes}")
 
 
 def prepare_stage() -> Stage:
@@ -126,10 +135,11 @@ def project_stage(name: str, k: int, motion, pairs, info) -> Stage:
         deps=(str(motion), str(paths.TRAIN_2D)), outs=(str(pairs),), logs=(str(info),), code=PROJECTOR_CODE)
 
 
-def train_stage(name: str, k: int, pair_stores: tuple[str, ...], model, metrics, init=None) -> Stage:
+def train_stage(name: str, k: int, pair_stores: tuple[str, ...], model, metrics, init=None,
+                processes: int = 1) -> Stage:
     warm = {"init": str(init)} if init is not None else {}
     return Stage(
-        name=name, script="stages/train.py", round=k,
+        name=name, script="stages/train.py", round=k, processes=processes,
         args={"pairs": " ".join(pair_stores), "unlabeled": str(paths.TRAIN_2D), **warm, "out": str(model),
               "metrics": str(metrics)},
         deps=(*pair_stores, str(paths.TRAIN_2D), *warm.values()), outs=(str(model),), logs=(str(metrics),),
@@ -204,11 +214,11 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
                                if j >= 1 and j >= layout.hallucinate_from)
     init = paths.estimator(k - 1) if layout.warm_start and k >= 1 else None
     out.append(train_stage(f"train_r{k}", k, imitated_pairs + hallucinated_pairs, paths.estimator(k),
-                           paths.train_metrics(k), init))
+                           paths.train_metrics(k), init, layout.train_processes))
     if hallucinating and k == layout.ablation_round:
         # The same round without hallucination: what the hallucinator adds to the estimator.
         out.append(train_stage(f"train_without_hallucination_r{k}", k, imitated_pairs, paths.ablation_estimator(k),
-                               paths.ablation_train_metrics(k), init))
+                               paths.ablation_train_metrics(k), init, layout.train_processes))
         out.append(evaluate_stage(f"evaluate_without_hallucination_r{k}", k, paths.ablation_estimator(k),
                                   paths.ablation_test_estimate(k), paths.ablation_evaluation(k)))
     out.append(evaluate_stage(f"evaluate_r{k}", k, paths.estimator(k), paths.test_estimate(k), paths.evaluation(k)))
@@ -232,9 +242,9 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     return out
 
 
-def oracle_stage() -> Stage:
+def oracle_stage(processes: int = 1) -> Stage:
     return Stage(
-        name="oracle", script="stages/oracle.py",
+        name="oracle", script="stages/oracle.py", processes=processes,
         args={"hidden": str(paths.TRAIN_3D_HIDDEN), "test": str(paths.TEST), "model-out": str(paths.ORACLE_MODEL),
               "estimate-out": str(paths.ORACLE_ESTIMATE), "metrics": str(paths.ORACLE_EVALUATION)},
         deps=(str(paths.TRAIN_3D_HIDDEN), str(paths.TEST)),
@@ -274,7 +284,7 @@ def stages(layout: Layout | int | None = None) -> list[Stage]:
     out = [prepare_stage(), bootstrap_stage()]
     for k in range(layout.rounds):
         out += round_stages(k, layout)
-    out.append(oracle_stage())
+    out.append(oracle_stage(layout.train_processes))
     return out + [report_stage(layout)]
 
 
@@ -288,7 +298,8 @@ def configured_layout() -> Layout:
                   hallucinate_from=int(params.get("hallucinate_from", defaults.hallucinate_from)),
                   train_on=str(params.get("train_on", defaults.train_on)),
                   ablation=bool(params.get("ablation", defaults.ablation)),
-                  warm_start=bool(params.get("warm_start", defaults.warm_start)))
+                  warm_start=bool(params.get("warm_start", defaults.warm_start)),
+                  train_processes=int(params.get("train_processes", defaults.train_processes)))
 
 
 def configured_rounds() -> int:

@@ -11,6 +11,7 @@ import json
 
 from common import config_from, parser, run
 
+from posetriplet.estimator.distributed import ranks_from_environment
 from posetriplet.estimator.jobs import estimate_files, train_supervised_files
 from posetriplet.evaluation import evaluate_motion
 from posetriplet.store import atomic_path, read_store
@@ -26,6 +27,8 @@ def main():
     args = p.parse_args()
     config = config_from(args)
     train_supervised_files(args.hidden, args.model_out, config)
+    if not ranks_from_environment().is_main:
+        return  # under torchrun, rank 0 estimates and scores
     estimated = estimate_files(args.model_out, args.test, args.estimate_out, config, stage="oracle")
     result = {"model": args.model_out, **evaluate_motion(estimated, read_store(args.test), args.estimate_out, args.test)}
     with atomic_path(args.metrics) as tmp:

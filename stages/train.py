@@ -9,6 +9,7 @@ never sees the test split) logs test P1/P2 during training.
 
 from common import config_from, parser, run
 
+from posetriplet.estimator.distributed import ranks_from_environment
 from posetriplet.estimator.jobs import train_files
 
 
@@ -24,6 +25,8 @@ def main():
     args = p.parse_args()
     summary = train_files(args.pairs, args.out, config_from(args), test_path=args.test, init=args.init,
                           unlabeled_path=args.unlabeled, metrics_out=args.metrics, round=args.round)
+    if not ranks_from_environment().is_main:
+        return
     test = summary.get("test")
     tail = f"; test P1 {test['mpjpe']:.1f} mm, P2 {test['pa_mpjpe']:.1f} mm" if test else ""
     print(f"wrote {args.out}: {summary['steps']} steps in {summary['seconds']:.0f} s{tail}")

@@ -67,6 +67,10 @@ def cmd_train_supervised(args) -> int:
     exclude = tuple(x for x in args.exclude.split(",") if x)
     summary = train_supervised_files(args.mocap, args.out, config, test_path=args.test, exclude=exclude,
                                      metrics_out=metrics_out)
+    from ..estimator.distributed import ranks_from_environment
+
+    if not ranks_from_environment().is_main:
+        return 0  # under torchrun rank 0 reports
     brief = {k: summary[k] for k in ("steps", "wall_seconds", "macs_per_frame")}
     if "test" in summary:
         brief["test"] = {k: round(v, 1) for k, v in summary["test"].items() if k != "per_sequence"}

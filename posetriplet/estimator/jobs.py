@@ -24,6 +24,7 @@ from ..formats import load_motion
 from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
 from .checkpoint import load_checkpoint, save_checkpoint
 from .data import UnlabeledWindowSampler, WindowSampler, ray_slopes
+from .distributed import barrier, ranks_from_environment
 from .inference import estimate_sequences, evaluate_motion
 from .train import TrainResult, build_model, train
 from .world import camera_to_world_motion, has_extrinsics
@@ -43,6 +44,8 @@ def _evaluator(test: MotionSet | None, source):
 
 
 def _summary(result: TrainResult, model, test: MotionSet | None, source) -> dict:
+    if not ranks_from_environment().is_main:
+        test = None  # rank 0 evaluates
     out = {"steps": result.steps, "seconds": result.seconds, "history": result.history,
            "macs_per_frame": model.macs_per_frame(), "receptive_field": model.receptive_field}
     if test is not None:
@@ -157,10 +160,14 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
         inputs["test"] = test_path
     if init is not None:
         inputs["init"] = init
-    save_checkpoint(out, result.model, _settings(config), round, result.history,
-                    {"provenance": make_provenance(stage, _settings(config), inputs, round),
-                     "test": summary.get("test")})
-    _json(metrics_out, summary)
+    ranks = ranks_from_environment()
+    if ranks.is_main:  # under torchrun the replicas are identical: rank 0 writes
+        summary["processes"] = ranks.world_size
+        save_checkpoint(out, result.model, _settings(config), round, result.history,
+                        {"provenance": make_provenance(stage, _settings(config), inputs, round),
+                         "test": summary.get("test")})
+        _json(metrics_out, summary)
+    barrier(ranks)
     return summary
 
 
@@ -202,10 +209,14 @@ def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Conf
     result, summary = train_supervised(motion, config, test, progress=progress, source=mocap_path)
     summary["wall_seconds"] = time.perf_counter() - start
     inputs = {"mocap": mocap_path, **({"test": test_path} if test_path is not None else {})}
-    save_checkpoint(out, result.model, _settings(config), None, result.history,
-                    {"provenance": make_provenance("train-supervised", _settings(config), inputs),
-                     "test": summary.get("test"), "excluded_clips": list(exclude)})
-    _json(metrics_out, summary)
+    ranks = ranks_from_environment()
+    if ranks.is_main:
+        summary["processes"] = ranks.world_size
+        save_checkpoint(out, result.model, _settings(config), None, result.history,
+                        {"provenance": make_provenance("train-supervised", _settings(config), inputs),
+                         "test": summary.get("test"), "excluded_clips": list(exclude)})
+        _json(metrics_out, summary)
+    barrier(ranks)
     return summary
 
 

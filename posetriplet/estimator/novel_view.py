@@ -68,7 +68,10 @@ class PoseDiscriminator(nn.Module):
 class NovelViewCritic:
     """The discriminator, its optimiser and one training step per estimator step."""
 
-    def __init__(self, device, seed: int, hidden: int = 256, lr: float = 1e-4, min_angle_deg: float = 30.0):
+    def __init__(self, device, seed: int, hidden: int = 256, lr: float = 1e-4, min_angle_deg: float = 30.0,
+                 ranks=None, batch: int | None = None):
+        from .distributed import Ranks, wrap
+
         generator = torch.Generator().manual_seed(seed)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
@@ -77,10 +80,20 @@ class NovelViewCritic:
         self.generator = generator
         self.min_angle = math.radians(min_angle_deg)
         self.device = device
+        # Data-parallel (:mod:`.distributed`): the turns are drawn for the global batch and
+        # sliced like the windows, and the discriminator's gradients are averaged by DDP.
+        self.ranks = ranks or Ranks()
+        self.batch = batch
+        self.score = wrap(self.discriminator, self.ranks)
 
     def angles(self, n: int) -> torch.Tensor:
         """Turns in ``[min_angle, 2 pi - min_angle]``: every novel view differs from the observed one."""
-        u = torch.rand(n, generator=self.generator)
+        if self.ranks.distributed:
+            u = torch.rand(self.batch, generator=self.generator)[self.ranks.shard(self.batch, "novel-view batch")]
+            if len(u) != n:
+                raise ValueError(f"expected this rank's {len(u)} windows, got {n}")
+        else:
+            u = torch.rand(n, generator=self.generator)
         return (self.min_angle + u * (2 * math.pi - 2 * self.min_angle)).to(self.device)
 
     def novel_views(self, joints: torch.Tensor) -> torch.Tensor:
@@ -90,13 +103,18 @@ class NovelViewCritic:
         """Least-squares GAN loss of the estimator: its novel views should score 1."""
         fake = self.novel_views(joints)
         self._last_fake = fake.detach()
-        return ((self.discriminator(fake) - 1.0) ** 2).mean()
+        return ((self.score(fake) - 1.0) ** 2).mean()
 
     def step(self, real_slopes: torch.Tensor) -> float:
         """One discriminator update on observed 2D (real) and the last novel views (fake)."""
         fake = self._last_fake
-        loss = 0.5 * ((self.discriminator(real_slopes) - 1.0) ** 2).mean() + \
-            0.5 * (self.discriminator(fake) ** 2).mean()
+        if self.ranks.distributed:
+            # One forward over both halves (an MLP: the same scores as two), as DDP expects.
+            scores = self.score(torch.cat([real_slopes, fake]))
+            real_score, fake_score = scores[:len(real_slopes)], scores[len(real_slopes):]
+        else:
+            real_score, fake_score = self.discriminator(real_slopes), self.discriminator(fake)
+        loss = 0.5 * ((real_score - 1.0) ** 2).mean() + 0.5 * (fake_score ** 2).mean()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()

@@ -32,6 +32,7 @@ from tqdm import tqdm
 from .. import metrics, skeleton
 from .data import PERM, flip_keypoints, flip_points
 from .config import EstimatorConfig, TrainConfig
+from .distributed import WindowForward, any_across, init_process_group, local_device, mean_across, wrap
 from .model import TemporalModel
 from .threads import torch_threads
 
@@ -74,7 +75,8 @@ def bone_length_loss(pose: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
 
 
 def default_device() -> torch.device:
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    """CUDA when present (under torchrun: this rank's GPU), else the CPU."""
+    return local_device()
 
 
 def build_model(config: EstimatorConfig, sampler, seed: int, device=None, stats_windows: int = 4096):
@@ -110,6 +112,9 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
     (``bone_length_weight``); ``unlabeled_batch_size`` real windows join every step, in the
     same forward pass (so batch norm sees both). ``evaluate(model) -> dict`` (optional) is
     called every ``eval_every`` steps and at the end; its numbers go into the history.
+
+    Under ``torchrun`` the run is data-parallel (:mod:`.distributed`): each rank trains on
+    its slice of the same global batch, and only rank 0 evaluates and shows progress.
     """
     with torch_threads(config.num_threads):
         return _train(model, sampler, config, evaluate, progress, log_every, unlabeled)
@@ -118,10 +123,15 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
 def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_every: int,
            unlabeled=None) -> TrainResult:
     device = next(model.parameters()).device
+    ranks = init_process_group()
+    labeled_slice = ranks.shard(config.batch_size, "train.batch_size")
     torch.manual_seed(config.seed)
-    model.seed_dropout([config.seed, 3])
+    model.seed_dropout([config.seed, 3, ranks.rank] if ranks.distributed else [config.seed, 3])
     flip_rng = np.random.default_rng(config.seed + 1)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, amsgrad=True)
+    forward = wrap(WindowForward(model), ranks)
+    if not ranks.is_main:
+        evaluate, progress = None, False
     # VideoPose3D decays batch-norm momentum 0.1 -> 0.001 over ~10^5 steps; on a short
     # budget that would leave the running statistics averaging stale early batches, so
     # the final momentum keeps them within the last ~steps/20 batches.
@@ -132,11 +142,13 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     bar = tqdm(range(config.steps), desc="train", disable=not progress, mininterval=2.0)
     semi = unlabeled is not None and config.unlabeled_batch_size > 0 and \
         (config.reprojection_weight > 0 or config.bone_length_weight > 0)
+    unlabeled_slice = ranks.shard(config.unlabeled_batch_size, "train.unlabeled_batch_size") if semi else None
     critic = None
     if semi and config.novel_view_weight > 0:
         from .novel_view import NovelViewCritic
 
-        critic = NovelViewCritic(device, seed=config.seed + 7, lr=config.novel_view_lr)
+        critic = NovelViewCritic(device, seed=config.seed + 7, lr=config.novel_view_lr, ranks=ranks,
+                                 batch=config.unlabeled_batch_size)
     zero = {"loss": 0.0, "pose": 0.0, "trajectory": 0.0, "reprojection": 0.0, "bone": 0.0, "novel_view": 0.0,
             "critic": 0.0, "n": 0}
     running = dict(zero)
@@ -149,8 +161,10 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         for bn in (model.expand_bn, *model.temporal_bn, *model.pointwise_bn):
             bn.momentum = momentum
 
+        # Every rank draws the global batch (same seeds) and keeps its slice of it.
         slopes, points = sampler.sample(config.batch_size)
         flip = flip_rng.random(len(slopes)) < config.flip_probability
+        slopes, points, flip = slopes[labeled_slice], points[labeled_slice], flip[labeled_slice]
         if flip.any():
             slopes = slopes.copy()
             points = points.copy()
@@ -160,6 +174,8 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         if semi:
             real, confidence = unlabeled.sample(config.unlabeled_batch_size)
             mirror = flip_rng.random(len(real)) < config.flip_probability
+            real, confidence = real[unlabeled_slice], confidence[unlabeled_slice]
+            mirror = mirror[unlabeled_slice]
             if mirror.any():
                 real, confidence = real.copy(), confidence.copy()
                 real[mirror] = flip_keypoints(real[mirror])
@@ -170,7 +186,7 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         points = torch.from_numpy(np.ascontiguousarray(points)).to(device)
 
         model.train()
-        pose_all, root_all = model.forward_window(slopes)
+        pose_all, root_all = forward(slopes)
         pose, root = pose_all[:n_labeled], root_all[:n_labeled]
         target_root = points[:, 0]
         target_pose = points - points[:, :1]
@@ -206,10 +222,13 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         running["n"] += 1
         last = step == config.steps - 1
         over_time = config.max_seconds > 0 and time.perf_counter() - start > config.max_seconds
+        if config.max_seconds > 0:
+            over_time = any_across(over_time, ranks)  # ranks stop together, or the next all-reduce hangs
         if (step + 1) % log_every == 0 or last or over_time:
             n = running.pop("n")
+            means = mean_across({k: v / n for k, v in running.items()}, ranks)
             record = {"step": step + 1, "lr": lr, "seconds": time.perf_counter() - start,
-                      **{f"loss_{k}" if k != "loss" else k: v / n for k, v in running.items()}}
+                      **{f"loss_{k}" if k != "loss" else k: v for k, v in means.items()}}
             running = dict(zero)
             if evaluate is not None and (last or over_time or (config.eval_every and (step + 1) % config.eval_every == 0)):
                 record.update(evaluate(model))

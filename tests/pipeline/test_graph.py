@@ -75,3 +75,16 @@ def test_bad_layouts_are_refused():
         graph.Layout(rounds=0)
     with pytest.raises(ValueError, match="train_on"):
         graph.Layout(train_on="some")
+    with pytest.raises(ValueError, match="train_processes"):
+        graph.Layout(train_processes=0)
+
+
+def test_training_stages_run_under_torchrun_when_asked():
+    one = {s.name: s for s in graph.stages(graph.Layout(rounds=3))}
+    assert one["train_r1"].cmd.startswith("python stages/train.py ")
+    many = {s.name: s for s in graph.stages(graph.Layout(rounds=3, train_processes=2))}
+    torchrun = "python -m torch.distributed.run --standalone --nproc_per_node=2 "
+    for name in ("train_r0", "train_r2", "train_without_hallucination_r2", "oracle"):
+        assert many[name].cmd.startswith(torchrun), name
+    for name in ("imitate_r1", "estimate_r1", "evaluate_r1"):
+        assert many[name].cmd == one[name].cmd
