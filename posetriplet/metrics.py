@@ -183,6 +183,13 @@ def floating(joints, ground: float = 0.0, threshold: float = 0.25, feet=skeleton
     return _mean((lowest - ground > threshold) * 1.0)
 
 
+def bone_length_drift(joints) -> float:
+    """Mean absolute deviation (m) of each bone's length from its median over the frames of
+    one sequence ``(T, 17, 3)``: 0 for a rigid body (numpy)."""
+    lengths = skeleton.bone_lengths(np.asarray(joints, dtype=np.float64))
+    return float(np.abs(lengths - np.median(lengths, axis=0)).mean())
+
+
 def jitter(joints, fps: float):
     """Mean jerk magnitude (m/s^3): the third time-derivative of every joint, frames on axis 0.
 

@@ -106,7 +106,8 @@ def main():
         result["reimitation"] = {"kept_sequences": reimitation["kept_sequences"],
                                  "rolled_out_sequences": reimitation["rolled_out_sequences"],
                                  **{k: reimitation["rollout"].get(k) for k in
-                                    ("zero_termination_share", "foot_skating", "jitter", "reference_jitter")}}
+                                    ("zero_termination_share", "foot_skating", "jitter", "reference_jitter")},
+                                 "kept": reimitation.get("kept", {})}
     with atomic_path(args.out) as tmp:
         tmp.write_text(json.dumps(result, indent=2) + "\n")
     line = f"round {args.round}: imitation zero-termination share {result['imitation']['zero_termination_share']:.2f}"

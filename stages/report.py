@@ -19,7 +19,8 @@ from posetriplet.store import atomic_path, read_store
 COLUMNS = ("round", "mpjpe", "pa_mpjpe", "pck150", "auc", "estimated_mpjpe", "estimated_pa_mpjpe",
            "estimated_root_error", "clean_motion_falls", "imitated_mpjpe", "imitated_pa_mpjpe", "imitation_zero_termination_share", "imitation_falls_per_minute",
            "imitation_residual_force_bw", "imitation_foot_skating", "imitation_jitter_ratio",
-           "hallucinated_kept", "hallucinator_gap15_mm", "hallucinator_gap15_pose_mm", "hallucinator_gap15_root_mm",
+           "hallucinated_kept", "reimitation_foot_skating_before", "reimitation_foot_skating_after",
+           "reimitation_bone_drift_mm_before", "reimitation_bone_drift_mm_after", "hallucinator_gap15_mm", "hallucinator_gap15_pose_mm", "hallucinator_gap15_root_mm",
            "hallucinator_gap30_mm", "lerp_gap15_mm", "lerp_gap30_mm")
 
 
@@ -39,6 +40,10 @@ def round_row(k: int, evaluation: dict, diagnosis: dict) -> dict:
            "imitation_foot_skating": imitation.get("foot_skating"),
            "imitation_jitter_ratio": imitation.get("jitter_ratio"),
            "hallucinated_kept": diagnosis.get("reimitation", {}).get("kept_sequences")}
+    kept = diagnosis.get("reimitation", {}).get("kept", {})
+    for key in ("foot_skating", "bone_drift_mm"):
+        for side in ("before", "after"):
+            row[f"reimitation_{key}_{side}"] = kept.get(f"{key}_{side}")
     inbetweening = diagnosis.get("hallucination", {}).get("inbetweening_on_hidden_3d", {})
     for gap in ("15", "30"):
         model = inbetweening.get(gap, {}).get("model", {})

@@ -182,11 +182,37 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
         "training": _training_summary(training) if training is not None else None,
         "per_sequence": rolled.per_sequence,
     }
+    if keep_clean_only and reference is not None:
+        metrics["kept"] = kept_plausibility(reference, motion, rolled.per_sequence)
     if references is not None:
         metrics["retarget"] = {r.name: {k: v for k, v in r.report.items() if isinstance(v, (int, float))}
                                for r in references}
     return ImitationResult(motion=motion, metrics=metrics, model=model, training=training,
                            references=references, humanoid=humanoid)
+
+
+def kept_plausibility(reference: MotionSet, kept: MotionSet, per_sequence: list[dict]) -> dict:
+    """Plausibility of the kept sequences before imitation (the reference) and after (the
+    simulation): frame-weighted foot skating (m/s) and jitter (m/s^3), and mean bone-length
+    drift (mm). What re-imitation does to hallucinated motion."""
+    from .. import metrics
+
+    names = set(kept.names)
+    records = [r for r in per_sequence if r["name"] in names]
+    out = {"sequences": len(records)}
+    if not records:
+        return out
+    weights = np.array([r["frames"] for r in records], dtype=np.float64)
+    for key in ("foot_skating", "jitter"):
+        for side, prefix in (("after", ""), ("before", "reference_")):
+            values = np.array([r[prefix + key] for r in records], dtype=np.float64)
+            ok = np.isfinite(values)
+            out[f"{key}_{side}"] = float(np.average(values[ok], weights=weights[ok])) if ok.any() else float("nan")
+    out["bone_drift_mm_before"] = 1000 * float(np.mean([
+        metrics.bone_length_drift(reference.sequence(reference.index(n))["joints_3d"]) for n in kept.names]))
+    out["bone_drift_mm_after"] = 1000 * float(np.mean([
+        metrics.bone_length_drift(kept.sequence(i)["joints_3d"]) for i in range(len(kept))]))
+    return out
 
 
 def imitate_files(reference_path: str | Path | None, out: str | Path, config: Config, *,

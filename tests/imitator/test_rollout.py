@@ -133,6 +133,13 @@ def test_keep_clean_only(demo, humanoid, tmp_path):
     assert kept.motion.names == ["stand"]
     assert kept.metrics["rolled_out_sequences"] == 2 and kept.metrics["kept_sequences"] == 1
     assert (kept.motion.sequences["terminations"] == 0).all()
+    # What re-imitation did to the kept motion: measured on the kept sequence only.
+    plaus = kept.metrics["kept"]
+    assert plaus["sequences"] == 1
+    assert plaus["bone_drift_mm_after"] < 1.0  # the simulated body is rigid
+    stand = kept.metrics["per_sequence"][[r["name"] for r in kept.metrics["per_sequence"]].index("stand")]
+    assert plaus["foot_skating_after"] == pytest.approx(stand["foot_skating"])
+    assert plaus["foot_skating_before"] == pytest.approx(stand["reference_foot_skating"])
     only_flip = MotionSet(backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)
     rollout_only = load("smoke", {"ppo": {"budget": {"total_frames": 0}}})
     # None clean: an empty result is an honest outcome, and the metrics say so.
