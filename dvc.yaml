@@ -18,6 +18,7 @@ stages:
     - data/deepmimic_h36m17.npz
     params:
     - profile
+    - overrides
     outs:
     - artifacts/data/train_2d.zarr
     - artifacts/data/train_3d_hidden.zarr
@@ -37,6 +38,7 @@ stages:
     - posetriplet/humanoid
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_0/reference.zarr
   imitate_r0:
@@ -56,6 +58,7 @@ stages:
     - artifacts/round_0/reference.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_0/imitated.zarr
     - artifacts/round_0/policy.pt
@@ -77,6 +80,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_0/pairs.zarr
     - artifacts/round_0/project.json
@@ -97,6 +101,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_0/estimator.pt
     - artifacts/round_0/train.json
@@ -119,6 +124,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_0/test_estimate.zarr
     metrics:
@@ -146,6 +152,7 @@ stages:
     - artifacts/round_0/policy.pt
     params:
     - profile
+    - overrides
     outs: []
     metrics:
     - artifacts/round_0/diagnosis.json
@@ -166,6 +173,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_1/estimated.zarr
   imitate_r1:
@@ -187,6 +195,7 @@ stages:
     - artifacts/round_0/policy.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_1/imitated.zarr
     - artifacts/round_1/policy.pt
@@ -208,6 +217,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_1/pairs.zarr
     - artifacts/round_1/project.json
@@ -231,6 +241,7 @@ stages:
     - artifacts/round_0/estimator.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_1/estimator.pt
     - artifacts/round_1/train.json
@@ -253,6 +264,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_1/test_estimate.zarr
     metrics:
@@ -281,6 +293,7 @@ stages:
     - artifacts/round_1/estimated.zarr
     params:
     - profile
+    - overrides
     outs: []
     metrics:
     - artifacts/round_1/diagnosis.json
@@ -301,6 +314,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/estimated.zarr
   imitate_r2:
@@ -322,6 +336,7 @@ stages:
     - artifacts/round_1/policy.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/imitated.zarr
     - artifacts/round_2/policy.pt
@@ -341,6 +356,7 @@ stages:
     - artifacts/round_2/imitated.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/hallucinated.zarr
     - artifacts/round_2/hallucinator.pt
@@ -364,6 +380,7 @@ stages:
     - artifacts/round_2/policy.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/reimitated.zarr
     - artifacts/round_2/reimitate_policy.pt
@@ -385,6 +402,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/pairs.zarr
     - artifacts/round_2/project.json
@@ -405,6 +423,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/pairs_hallucinated.zarr
     - artifacts/round_2/project_hallucinated.json
@@ -430,6 +449,7 @@ stages:
     - artifacts/round_1/estimator.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/estimator.pt
     - artifacts/round_2/train.json
@@ -454,6 +474,7 @@ stages:
     - artifacts/round_1/estimator.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/estimator_without_hallucination.pt
     - artifacts/round_2/train_without_hallucination.json
@@ -476,6 +497,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/test_estimate_without_hallucination.zarr
     metrics:
@@ -499,6 +521,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_2/test_estimate.zarr
     metrics:
@@ -532,6 +555,7 @@ stages:
     - artifacts/round_2/hallucinator.pt
     params:
     - profile
+    - overrides
     outs: []
     metrics:
     - artifacts/round_2/diagnosis.json
@@ -552,6 +576,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/estimated.zarr
   imitate_r3:
@@ -573,6 +598,7 @@ stages:
     - artifacts/round_2/policy.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/imitated.zarr
     - artifacts/round_3/policy.pt
@@ -593,6 +619,7 @@ stages:
     - artifacts/round_2/hallucinator.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/hallucinated.zarr
     - artifacts/round_3/hallucinator.pt
@@ -616,6 +643,7 @@ stages:
     - artifacts/round_3/policy.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/reimitated.zarr
     - artifacts/round_3/reimitate_policy.pt
@@ -637,6 +665,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/pairs.zarr
     - artifacts/round_3/project.json
@@ -657,6 +686,7 @@ stages:
     - artifacts/data/train_2d.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/pairs_hallucinated.zarr
     - artifacts/round_3/project_hallucinated.json
@@ -685,6 +715,7 @@ stages:
     - artifacts/round_2/estimator.pt
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/estimator.pt
     - artifacts/round_3/train.json
@@ -707,6 +738,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/round_3/test_estimate.zarr
     metrics:
@@ -740,6 +772,7 @@ stages:
     - artifacts/round_3/hallucinator.pt
     params:
     - profile
+    - overrides
     outs: []
     metrics:
     - artifacts/round_3/diagnosis.json
@@ -763,6 +796,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/oracle/estimator.pt
     - artifacts/oracle/test_estimate.zarr
@@ -797,6 +831,7 @@ stages:
     - artifacts/data/test.zarr
     params:
     - profile
+    - overrides
     outs:
     - artifacts/report/test_walk.gif
     - artifacts/report/rounds.png

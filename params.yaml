@@ -16,3 +16,6 @@ warm_start: true
 # Processes each estimator training stage (train_r*, oracle) runs on, data-parallel under
 # torchrun (gloo on CPU, NCCL on CUDA; docs/scale-out.md). 1: one process.
 train_processes: 1
+# Settings merged over the profile by every stage, e.g. {train: {novel_view_weight: 0.3}}; a
+# sweep sets them per experiment: dvc exp run --queue -S overrides.train.steps=500 (docs/scale-out.md).
+overrides: {}

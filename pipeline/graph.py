@@ -53,7 +53,7 @@ class Stage:
         entry: dict = {
             "cmd": self.cmd,
             "deps": [self.script, "stages/common.py", "configs", *CORE_CODE, *self.code, *self.deps],
-            "params": ["profile"],
+            "params": ["profile", "overrides"],
             # Everything cached, logs and metrics too: after a kill, DVC's run cache restores a
             # finished stage's outputs instead of running it again (see README, "If a run was
             # interrupted").

@@ -23,8 +23,24 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
+PARAMS_YAML = Path(__file__).resolve().parents[1] / "params.yaml"
+
+
+def params_overrides() -> dict:
+    """``overrides`` of ``params.yaml``: settings merged over the profile, so that ``dvc exp run
+    -S overrides.train.steps=500`` varies one setting of every stage (``docs/scale-out.md``)."""
+    import yaml
+
+    if not PARAMS_YAML.exists():
+        return {}
+    overrides = (yaml.safe_load(PARAMS_YAML.read_text()) or {}).get("overrides") or {}
+    if not isinstance(overrides, dict):
+        raise InputError(PARAMS_YAML, f"overrides must be a mapping of profile settings, got {overrides!r}")
+    return overrides
+
+
 def config_from(args) -> Config:
-    return load_config(args.profile)
+    return load_config(args.profile, params_overrides())
 
 
 def run(main: Callable[[], None]) -> None:
