@@ -91,6 +91,11 @@ def main() -> None:
     start = time.perf_counter()
     result, summary = train_supervised(train, config, test, progress=not args.quiet)
     wall = time.perf_counter() - start
+    from posetriplet.estimator.distributed import ranks_from_environment
+
+    ranks = ranks_from_environment()
+    if not ranks.is_main:
+        return  # under torchrun (benchmarks/estimator_ddp.py) rank 0 evaluates and reports
     if args.out is not None:
         save_checkpoint(args.out, result.model, _settings(config), None, result.history,
                         {"test": summary["test"], "benchmark": "estimator_oracle"})
@@ -113,6 +118,7 @@ def main() -> None:
         "stopped_by_time_limit": result.steps < config.train.steps,
         "batch_size": config.train.batch_size,
         "threads": config.train.num_threads,
+        "processes": ranks.world_size,
         "train_seconds": result.seconds,
         "wall_seconds": wall,
         "windows_per_second": result.steps * config.train.batch_size / result.seconds,
