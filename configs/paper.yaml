@@ -8,8 +8,10 @@ ppo:
   budget: {total_frames: 200000000}
 imitator:
   # The paper's 450 Hz physics (15 substeps at 30 Hz); all CPUs for the simulation batch.
+  # physics auto: MuJoCo Warp where torch sees CUDA and the warp extra is installed
+  # (pip install 'posetriplet[warp]'), else mujoco.batch (docs/imitator.md, "Physics backends").
   humanoid: {timestep: 0.0022222222222222222}
-  env: {substeps: 15, num_threads: 0}
+  env: {substeps: 15, num_threads: 0, physics: auto}
 # VideoPose3D's sizes: width 1024, receptive field 243, batch 1024.
 # All cores (the paper's sizes are for a GPU or a many-core machine, not a shared laptop).
 estimator: {channels: 1024, filter_widths: [3, 3, 3, 3, 3], num_threads: 0}

@@ -1,4 +1,4 @@
-"""The imitation task as a batched TorchRL environment over ``mujoco.batch.Batch``.
+"""The imitation task as a batched TorchRL environment over ``mujoco.batch.Batch`` or MuJoCo Warp.
 
 Interface (what the PPO trainer and the rollout stage code against)::
 
@@ -65,16 +65,26 @@ Modes:
   paper's termination number) is incremented. ``env.finished`` is True once every
   clip has been played; ``env.terminations`` and ``env.diverged`` are numpy arrays.
 
+Physics (``config.env.physics``, :mod:`.physics`): ``mujoco`` (default: ``mujoco.batch``, C
+MuJoCo in float64), ``warp`` (MuJoCo Warp, :mod:`.warp_driver`: float32, on the GPU where torch
+sees one) or ``auto`` (warp with CUDA, else mujoco). The task, keys, modes, fail-safe and
+divergence handling are the same on both; the backend only steps (``env.physics``: set state,
+set controls and the root wrench, step, read ``qpos``/``qvel``/``site_xpos``). On mujoco the
+state arrays ``env._qpos``/``env._qvel`` are the live simulation rows; on warp they are host
+copies (write through ``env.physics.torch`` instead). A warp simulation has diverged when its
+state holds NaN, infinity or a value above 1e10 (it has no warning counters).
+
 Attributes: ``observation_size``, ``action_size``, ``humanoid``, ``reward_term_names``,
 ``terminations`` (per sequence), ``diverged`` (per sequence, simulation blow-ups),
 ``num_diverged`` (total), ``task`` (the :class:`~.task.ImitationTask`), ``bank`` (the
-references, :class:`~.task.ReferenceBank`), ``seq``/``frame`` (numpy, per env).
+references, :class:`~.task.ReferenceBank`), ``seq``/``frame`` (numpy, per env), ``physics``
+(the backend; ``physics.name`` is ``"mujoco"`` or ``"warp"``).
 
 A full ``reset()`` (no ``"_reset"`` key) in rollout mode restarts the clip queue and the
 counters; a collector's partial resets (``"_reset"`` mask) take the next clip.
 
 Performance: physics runs on ``config.env.num_threads`` threads inside
-``mujoco.batch.Batch.step``; observations and rewards are a few dozen numpy calls on the
+``mujoco.batch.Batch.step`` (warp: on the Warp device); observations and rewards are a few dozen numpy calls on the
 whole batch. Run the policy with ``torch.set_num_threads(1)``: torch's spinning OpenMP
 workers otherwise fight the MuJoCo pool for the same cores (measured on 2 cores: the
 2x512 MLP 10x slower and the loop 3x slower). ``benchmarks/imitator_throughput.py``
@@ -83,8 +93,6 @@ measures the loop against raw ``mujoco.rollout``.
 
 from __future__ import annotations
 
-import mujoco
-import mujoco.batch
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -96,6 +104,7 @@ from .. import skeleton
 from ..errors import InputError
 from ..humanoid.model import Humanoid
 from ..humanoid.retarget import ReferenceMotion
+from .physics import make_physics
 from .task import TERM_NAMES, ImitationTask, ImitatorConfig, ReferenceBank
 from .trajectories import path_reference, random_root_path
 
@@ -137,13 +146,10 @@ class BatchedImitationEnv(EnvBase):
         self.observation_size = self.task.observation_size
         self.action_size = self.task.action_size
         self.reward_term_names = TERM_NAMES
-        h = self.humanoid
-        self.batch = mujoco.batch.Batch(h.model, num_envs, nthread=config.env.num_threads)
-        b = self.batch
-        self._qpos, self._qvel = b.bind("qpos"), b.bind("qvel")
-        self._ctrl, self._xfrc = b.bind("ctrl"), b.bind("xfrc_applied")
-        self._sites = b.bind("site_xpos")
-        self._warnings = b.warning
+        self.physics = make_physics(config.env.physics, self.humanoid.model, num_envs,
+                                    config.env.num_threads)
+        p = self.physics
+        self._qpos, self._qvel, self._sites = p.qpos, p.qvel, p.site_xpos
         N = num_envs
         self.seq = np.zeros(N, dtype=np.int64)
         self.frame = np.zeros(N, dtype=np.int64)
@@ -212,12 +218,7 @@ class BatchedImitationEnv(EnvBase):
             return
         qpos, qvel = self.task.reference_state(self.seq[ids], self.frame[ids],
                                                self.rng if noise else None)
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-        self._qpos[ids] = qpos
-        self._qvel[ids] = qvel
-        self._ctrl[ids] = qpos[:, 7:]
-        self._xfrc[ids] = 0.0
-        self.batch.forward(ids)
+        self.physics.set_state(ids, qpos, qvel, qpos[:, 7:])
         self.prev_joints[ids] = self.task.previous_joints(self.seq[ids], self.frame[ids])
 
     def _new_episode(self, ids: np.ndarray):
@@ -281,16 +282,8 @@ class BatchedImitationEnv(EnvBase):
         self._applied = action
         task = self.task
         target, wrench = task.control(action, self._qpos, self.seq, self.frame)
-        self._ctrl[:] = target
-        self._xfrc[:, self.humanoid.pelvis_id] = wrench
-        warnings_before = self._warnings[:, :, 1].sum(-1)
-        failed = np.zeros(self.num_envs, dtype=bool)
-        try:
-            with timeit("env/physics"):
-                self.batch.step(nstep=self.config.env.substeps, stage=mujoco.mjtStage.mjSTAGE_POS.value)
-        except mujoco.batch.SimulationError as e:
-            failed[np.asarray(e.ids, dtype=np.int64)] = True
-        failed |= self._warnings[:, :, 1].sum(-1) > warnings_before
+        # (the backend times its stepping as "env/physics")
+        failed = self.physics.step(target, self.humanoid.pelvis_id, wrench, self.config.env.substeps)
         self.frame += 1
         self.steps += 1
         qpos, qvel, joints = self._qpos, self._qvel, self._joints()

@@ -60,6 +60,10 @@ class BootstrapConfig:
     """Seed of everything random here."""
 
 
+#: Values of ``imitator.env.physics`` (:mod:`.physics` resolves ``auto``).
+PHYSICS_BACKENDS = ("mujoco", "warp", "auto")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Stepping, actions and observations."""
@@ -91,6 +95,17 @@ class EnvConfig:
     :class:`~.baseline.BaselinePolicy`) to the policy's before applying it, so that a zero
     action is that controller and the policy learns corrections to it. The residual-force
     reward and the residual force reported are those of the applied (summed, clipped) wrench."""
+    physics: str = "mujoco"
+    """The physics engine of the batched environment (same task, rewards and observations):
+    ``mujoco`` (``mujoco.batch``, C MuJoCo in float64 on ``num_threads`` CPU threads), ``warp``
+    (MuJoCo Warp, float32, on the GPU when there is one; needs the ``warp`` extra:
+    ``pip install 'posetriplet[warp]'``), or ``auto`` (``warp`` where torch sees CUDA and MuJoCo
+    Warp is installed, else ``mujoco``). See docs/imitator.md, "Physics backends"."""
+
+    def __post_init__(self):
+        if self.physics not in PHYSICS_BACKENDS:
+            raise InputError("config.imitator.env", f"physics {self.physics!r} is not one of "
+                                                    f"{', '.join(PHYSICS_BACKENDS)}")
 
 
 @dataclass(frozen=True)
