@@ -117,8 +117,8 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
     import torch
 
     from ..humanoid.retarget import references_from_motion_set
-    from .batched_env import BatchedImitationEnv
     from .checkpoint import load_checkpoint
+    from .collectors import ImitationEnvFactory
     from .ppo import train_ppo
     from .rollout import policy_of, rollout_references, rollout_round0
 
@@ -130,8 +130,8 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
     if reference is not None:
         references = references_from_motion_set(reference, humanoid, sim.env.control_fps, source=source)
 
-    def make_env(num_envs, env_seed):
-        return BatchedImitationEnv(references, sim, num_envs, seed=env_seed, humanoid=humanoid, mode="train")
+    # Picklable: the process and Ray collector backends build their environments from it.
+    make_env = ImitationEnvFactory(references, sim, humanoid)
 
     if keep_clean_only and config.imitate.reimitate_frames is not None:
         # Re-imitation: the warm policy only adapts to the hallucinated motion.

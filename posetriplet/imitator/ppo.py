@@ -48,7 +48,6 @@ from tensordict import TensorDict
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl._utils import timeit
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -58,6 +57,7 @@ from torchrl.objectives.value import GAE
 
 from ..errors import InputError
 from .checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from .collectors import flatten_workers, make_collector
 from .ppo_config import (BudgetConfig, CheckpointConfig, CollectorConfig, LossConfig, NetworkConfig,  # noqa: F401
                          OptimConfig, PPOConfig, PretrainConfig)
 
@@ -299,6 +299,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     started = time.perf_counter()
     deadline = started + 60 * config.budget.max_minutes if config.budget.max_minutes > 0 else None
     torch.manual_seed(seed)
+    config.collector.validate()
     base_env = make_env(config.collector.num_envs, seed)
     obs_dim = int(base_env.observation_spec["observation"].shape[-1])
     action_dim = int(base_env.action_spec.shape[-1])
@@ -329,12 +330,16 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     prior_frames = checkpoint.frames if checkpoint is not None else 0
     history: list[dict] = list(checkpoint.history) if checkpoint is not None else []
 
-    frames_per_batch = config.collector.steps_per_env * max(1, env.batch_size.numel())
+    remote = config.collector.backend != "direct"
+    envs = config.collector.workers * config.collector.worker_envs if remote else max(1, env.batch_size.numel())
+    frames_per_batch = config.collector.steps_per_env * envs
     batches = max(1, math.ceil(config.budget.total_frames / frames_per_batch))
-    collector = Collector(env, model.actor, frames_per_batch=frames_per_batch,
-                          total_frames=batches * frames_per_batch, env_device=env.device,
-                          policy_device=device, storing_device=device,
-                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    # Built before the timing hooks are added: the process and Ray backends pickle the policy.
+    collector = make_collector(make_env, env, model.actor, config.collector, seed=seed,
+                               frames_per_batch=frames_per_batch, total_frames=batches * frames_per_batch,
+                               device=device, exploration_type=ExplorationType.RANDOM)
+    if remote:
+        collector.update_policy_weights_()  # the workers start from the trainer's weights
     hooks = _time_forward_calls(model.actor, _TIMERS["policy"])
     mb = min(config.optim.minibatch_size, frames_per_batch)
     minibatches = _minibatches(frames_per_batch, mb, seed + 1, device)
@@ -357,7 +362,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             collect_seconds = time.perf_counter() - last
             warmup = index < config.optim.critic_warmup_batches
             optimizer.param_groups[0]["lr"] = 0.0 if warmup else config.optim.actor_lr
-            batch = batch.to(device)
+            batch = flatten_workers(batch).to(device)
             with timeit(_TIMERS["advantage"]), torch.no_grad():
                 gae(batch)
 
@@ -392,6 +397,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                     steps += 1
                 if config.optim.update_normalizer:
                     model.update_normalization(flat["observation"])
+                if remote:  # weights and normaliser statistics (buffers of the actor) to the workers
+                    collector.update_policy_weights_()
             now = _timer_totals()
             spent = {k: now[k] - clock[k] for k in now}
             clock = now

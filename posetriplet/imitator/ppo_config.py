@@ -7,15 +7,71 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ..errors import InputError
+
+
+#: Collection engines of ``ppo.collector.backend`` (TorchRL ``Collector(backend=...)``).
+COLLECTOR_BACKENDS = ("direct", "process", "ray")
+
 
 @dataclass(frozen=True)
 class CollectorConfig:
-    """How experience is gathered."""
+    """How experience is gathered (``posetriplet.imitator.collectors``; docs/imitator.md,
+    "Collector backends")."""
 
     num_envs: int = 64
-    """Simulations stepped together in the batched environment."""
+    """Simulations stepped together in the batched environment (``direct``; with
+    ``envs_per_worker: 0`` also the total over the workers of the other backends)."""
     steps_per_env: int = 64
-    """Control steps per environment per batch; a batch holds ``num_envs * steps_per_env`` frames."""
+    """Control steps per environment per batch; a batch holds ``num_envs * steps_per_env`` frames
+    (``workers * envs_per_worker * steps_per_env`` for ``process``/``ray``)."""
+    backend: str = "direct"
+    """Where the environments are stepped: ``direct`` (one batched environment in the trainer's
+    process), ``process`` (``workers`` local processes) or ``ray`` (``workers`` Ray actors; needs
+    the ``ray`` extra). Every backend collects synchronously: one batch is one policy version."""
+    workers: int = 2
+    """Collection workers of ``process``/``ray``, each with its own batched environment, seed and
+    copy of the policy (ignored by ``direct``)."""
+    envs_per_worker: int = 0
+    """Simulations per worker (0: ``num_envs / workers``, so the batch is the same as ``direct``'s;
+    ``num_envs`` must then be divisible by ``workers``)."""
+    threads_per_worker: int = 1
+    """MuJoCo threads of each worker's batched environment (``imitator.env.num_threads`` is the
+    ``direct`` backend's); one per worker, the workers being the parallelism."""
+    ray_address: str | None = None
+    """``ray``: the cluster to join (``auto``: the one running on this machine or named by
+    ``RAY_ADDRESS``; ``ray://host:10001``: a remote one); ``null``: start a local Ray instance
+    (about 10 s) for the run, stopped after it."""
+    ray_cpus_per_worker: float = 1.0
+    """``ray``: CPUs each worker actor reserves (the cluster must have ``workers`` times this)."""
+
+    @property
+    def worker_envs(self) -> int:
+        """Simulations per worker of ``process``/``ray``."""
+        return self.envs_per_worker or self.num_envs // max(1, self.workers)
+
+    def validate(self, source: str = "config.ppo.collector") -> None:
+        """Raise a one-line :class:`~posetriplet.errors.InputError` for a collector that cannot run."""
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise InputError(f"{source}.backend", f"unknown backend {self.backend!r}; known: "
+                                                  f"{', '.join(COLLECTOR_BACKENDS)}")
+        if self.num_envs < 1 or self.steps_per_env < 1:
+            raise InputError(source, f"num_envs ({self.num_envs}) and steps_per_env ({self.steps_per_env}) "
+                                     f"must be at least 1")
+        if self.backend == "direct":
+            return
+        if self.workers < 1:
+            raise InputError(f"{source}.workers", f"must be at least 1, got {self.workers}")
+        if self.envs_per_worker < 0:
+            raise InputError(f"{source}.envs_per_worker", f"must be 0 (num_envs / workers) or more, "
+                                                          f"got {self.envs_per_worker}")
+        if self.envs_per_worker == 0 and self.num_envs % self.workers:
+            raise InputError(f"{source}.num_envs", f"{self.num_envs} environments cannot be split evenly "
+                                                   f"over {self.workers} workers; set envs_per_worker")
+        if self.threads_per_worker < 1:
+            raise InputError(f"{source}.threads_per_worker", f"must be at least 1, got {self.threads_per_worker}")
+        if self.ray_cpus_per_worker <= 0:
+            raise InputError(f"{source}.ray_cpus_per_worker", f"must be positive, got {self.ray_cpus_per_worker}")
 
 
 @dataclass(frozen=True)
