@@ -84,8 +84,8 @@ A full ``reset()`` (no ``"_reset"`` key) in rollout mode restarts the clip queue
 counters; a collector's partial resets (``"_reset"`` mask) take the next clip.
 
 Performance: physics runs on ``config.env.num_threads`` threads inside
-``mujoco.batch.Batch.step`` (warp: on the Warp device); observations and rewards are a few dozen numpy calls on the
-whole batch. Run the policy with ``torch.set_num_threads(1)``: torch's spinning OpenMP
+``mujoco.batch.Batch.step`` (warp: on the Warp device); observations and rewards are a few
+dozen numpy calls on the whole batch. Run the policy with ``torch.set_num_threads(1)``: torch's spinning OpenMP
 workers otherwise fight the MuJoCo pool for the same cores (measured on 2 cores: the
 2x512 MLP 10x slower and the loop 3x slower). ``benchmarks/imitator_throughput.py``
 measures the loop against raw ``mujoco.rollout``.

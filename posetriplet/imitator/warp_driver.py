@@ -32,8 +32,8 @@
 - **Device**: CUDA when torch sees it (the torch views must live where torch can reach
   them), else the CPU, where CUDA is hidden from Warp (``CUDA_VISIBLE_DEVICES=""``, unless
   already set) and Warp's CUDA-driver warning is dropped. Kernels are compiled on first use
-  and cached under Warp's kernel cache (``~/.cache/warp/<version>``): the first run on a
-  machine compiles for about 30 s on one CPU core.
+  and cached under Warp's kernel cache (``~/.cache/warp/<version>``, ``WARP_CACHE_PATH`` moves
+  it): the first run on a machine compiles, 24.6 s on this project's 2-core machine.
 
 :func:`parity_max_error` steps the same humanoid with the same controls and root forces on
 MuJoCo Warp (CPU) and on ``mujoco.batch`` and returns the largest qpos difference;

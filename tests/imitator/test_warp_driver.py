@@ -1,7 +1,7 @@
 """The MuJoCo Warp backend (``imitator.env.physics: warp``) against ``mujoco.batch``, on the CPU.
 
 MuJoCo Warp and Warp come with the ``test`` extra (``warp``). The first run on a machine
-compiles Warp's kernels (about 30 s on one core; cached under ``~/.cache/warp``).
+compiles Warp's kernels (26 s of the file's 34 s here; cached under ``~/.cache/warp``).
 """
 
 import dataclasses
