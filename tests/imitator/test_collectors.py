@@ -129,20 +129,20 @@ def test_weight_sync_reaches_ray_workers(local_ray, refs, config, humanoid):
 def test_every_backend_trains_the_same_task_alike(local_ray, refs, humanoid):
     """The smoke profile's imitation task, 6 batches of 128 frames after cloning: ``process`` and
     ``ray`` (the same worker seeds) give the same reward curve; ``direct`` (one environment, other
-    seeds) one within the spread of two ``direct`` seeds."""
+    seeds) one whose mean is within 3 standard errors (from the batches' spread) of theirs."""
+    from posetriplet.imitator.imitate import baseline_controller
+
     smoke = load_config("smoke")
     factory = ImitationEnvFactory(refs, smoke.imitator, humanoid)
     ppo = dataclasses.replace(smoke.ppo, budget=BudgetConfig(total_frames=6 * 128))
 
-    def curve(backend, seed=0):
+    def curve(backend):
         config = dataclasses.replace(ppo, collector=dataclasses.replace(ppo.collector, backend=backend, workers=2))
-        result = train_ppo(factory, config, seed=seed, progress=False, controller=baseline)
-        assert result.frames == 6 * 128
+        result = train_ppo(factory, config, seed=0, progress=False, controller=baseline_controller)
+        assert result.frames == 6 * 128 and result.pretrain is not None
         return np.array([h["reward"] for h in result.history])
 
-    from posetriplet.imitator.imitate import baseline_controller as baseline
-
-    direct, direct_other, process, ray = curve("direct"), curve("direct", seed=1), curve("process"), curve("ray")
+    direct, process, ray = curve("direct"), curve("process"), curve("ray")
     np.testing.assert_allclose(ray, process, atol=1e-5)
-    spread = abs(direct.mean() - direct_other.mean())
-    assert abs(process.mean() - direct.mean()) <= max(3 * spread, 0.05), (direct, direct_other, process)
+    standard_error = np.sqrt(direct.var(ddof=1) / len(direct) + process.var(ddof=1) / len(process))
+    assert abs(process.mean() - direct.mean()) <= 3 * standard_error, (direct, process)
