@@ -139,10 +139,6 @@ def make_collector(make_env: Callable, local_env, policy, config: CollectorConfi
         return Collector(envs, policy, backend="process", sync=True, cat_results=0,
                          auto_register_policy_transforms=False,
                          weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)}, **common)
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        raise InputError(f"{SOURCE}.backend", "'ray' needs Ray: pip install 'posetriplet[ray]'") from None
     ray_init = {"address": config.ray_address, "ignore_reinit_error": True, "log_to_driver": False,
                 "include_dashboard": False}
     remote = {"num_cpus": config.ray_cpus_per_worker, "num_gpus": None, "memory": 2 * 1024 ** 3}

@@ -17,7 +17,9 @@ Pieces, all TorchRL/TensorDict:
 - The training environment is ``make_env``'s in a :class:`~torchrl.envs.TransformedEnv` with
   :class:`~torchrl.envs.RewardSum` and :class:`~torchrl.envs.StepCounter` (each finished
   episode's return and length, across batch boundaries).
-- :class:`~torchrl.collectors.Collector` gathers ``num_envs * steps_per_env`` frames per batch;
+- :class:`~torchrl.collectors.Collector` gathers ``num_envs * steps_per_env`` frames per batch
+  (in this process, or in worker processes or Ray actors: ``ppo.collector.backend``,
+  :mod:`posetriplet.imitator.collectors`);
   :class:`~torchrl.objectives.value.GAE` computes advantages (bootstrapping through truncation, not
   through termination); :class:`~torchrl.objectives.ClipPPOLoss` is optimised with Adam for a few
   epochs of minibatches drawn from a :class:`~torchrl.data.ReplayBuffer`

@@ -5,6 +5,7 @@ Kept apart from :mod:`posetriplet.imitator.ppo` so that loading a config never i
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 
 from ..errors import InputError
@@ -72,6 +73,8 @@ class CollectorConfig:
             raise InputError(f"{source}.threads_per_worker", f"must be at least 1, got {self.threads_per_worker}")
         if self.ray_cpus_per_worker <= 0:
             raise InputError(f"{source}.ray_cpus_per_worker", f"must be positive, got {self.ray_cpus_per_worker}")
+        if self.backend == "ray" and importlib.util.find_spec("ray") is None:
+            raise InputError(f"{source}.backend", "'ray' needs Ray: pip install 'posetriplet[ray]'")
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,15 @@ def test_bad_config_is_a_one_line_error(changes, field, words):
         train_ppo(lambda n, s: pytest.fail("built an environment"), ppo, progress=False)
 
 
+def test_ray_backend_without_ray_says_how_to_install(monkeypatch):
+    import posetriplet.imitator.ppo_config as ppo_config
+
+    real = ppo_config.importlib.util.find_spec
+    monkeypatch.setattr(ppo_config.importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    with pytest.raises(InputError, match=r"^config.ppo.collector.backend: 'ray' needs Ray: pip install 'posetriplet\[ray\]'$"):
+        CollectorConfig(backend="ray").validate()
+
+
 def test_split_of_the_batch():
     assert CollectorConfig(num_envs=64, backend="process", workers=2).worker_envs == 32
     assert CollectorConfig(num_envs=64, backend="process", workers=2, envs_per_worker=8).worker_envs == 8
