@@ -47,11 +47,9 @@ import time
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
+from imitator_throughput import demo_references  # noqa: E402
 
 from posetriplet.config import load_config  # noqa: E402
-from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
-from posetriplet.humanoid import Humanoid  # noqa: E402
-from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
 from posetriplet.imitator.collectors import ImitationEnvFactory  # noqa: E402
 from posetriplet.imitator.ppo import BudgetConfig, PretrainConfig, train_ppo  # noqa: E402
 
@@ -88,9 +86,7 @@ def main():
     args = parser.parse_args()
     config = load_config(args.profile)
     sim = config.imitator
-    demo = load_demo_mocap(args.data, fps=sim.env.control_fps)
-    humanoid = Humanoid.from_motion(demo.split("joints_3d"), sim.humanoid)
-    refs = references_from_motion_set(demo, humanoid, sim.env.control_fps)
+    humanoid, refs = demo_references(sim, args.data)
     factory = ImitationEnvFactory(refs, sim, humanoid)
     c = config.ppo.collector
     frames_per_batch = c.num_envs * c.steps_per_env

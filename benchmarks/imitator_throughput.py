@@ -54,6 +54,17 @@ def make_policy(obs_dim: int, act_dim: int) -> ProbabilisticActor:
                               distribution_kwargs={"low": -1.0, "high": 1.0}, return_log_prob=True)
 
 
+def demo_references(sim, path: str = "data/deepmimic_h36m17.npz"):
+    """The humanoid fitted to the demo clips (clean mocap comes with its subject) and the clips
+    retargeted to it at the control rate: the references the imitator benchmarks train on."""
+    from posetriplet.formats.demo import load_demo_mocap
+    from posetriplet.humanoid.retarget import references_from_motion_set
+
+    demo = load_demo_mocap(path, fps=sim.env.control_fps)
+    humanoid = Humanoid.from_motion(demo.split("joints_3d"), sim.humanoid)
+    return humanoid, references_from_motion_set(demo, humanoid, sim.env.control_fps)
+
+
 def physics_limit(humanoid, refs, config, envs: int, threads: int, seconds: float) -> float:
     """Raw mujoco.rollout control steps/s (physics steps/s / substeps)."""
     m = humanoid.model

@@ -1,6 +1,6 @@
 """What the ``paper`` profile's budgets cost on this machine: measured rates and projected wall time.
 
-    python benchmarks/paper_budget.py [--ppo-batches 2] [--estimator-steps 3]
+    python benchmarks/paper_budget.py [--ppo-batches 2] [--estimator-steps 4]
                                       [--override JSON] [--rounds 4]
 
 Measures, at the ``paper`` profile's sizes, on the demo clips:
@@ -10,8 +10,9 @@ Measures, at the ``paper`` profile's sizes, on the demo clips:
   median over the batches after the first; ``--override`` (a JSON mapping merged into the
   profile) picks another collector backend, e.g. ``'{"ppo": {"collector": {"backend":
   "process"}}}'``;
-- the estimator: training windows/s at width 1024, receptive field 243, batch 1024
-  (forward, backward, Adam; fresh projected windows), median over the steps after the first.
+- the estimator: training windows/s at width 1024, receptive field 243, batch 1024 (plus the
+  real 2D's 256 windows and the self-supervised terms, as the ``train`` stage trains: forward,
+  backward, Adam, fresh projected windows), median over the steps after the first.
 
 and projects the wall time of one round's imitation (``ppo.budget.total_frames``) and
 training (``train.steps * train.batch_size`` windows), and of ``--rounds`` rounds, at those
@@ -40,15 +41,12 @@ from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
 
 
 def ppo_rate(config, batches: int) -> dict:
-    from posetriplet.humanoid import Humanoid
-    from posetriplet.humanoid.retarget import references_from_motion_set
+    from imitator_throughput import demo_references
     from posetriplet.imitator.batched_env import BatchedImitationEnv
     from posetriplet.imitator.ppo import BudgetConfig, PretrainConfig, train_ppo
 
     sim = config.imitator
-    demo = load_demo_mocap(fps=sim.env.control_fps)
-    humanoid = Humanoid.from_motion(demo.split("joints_3d"), sim.humanoid)
-    refs = references_from_motion_set(demo, humanoid, sim.env.control_fps)
+    humanoid, refs = demo_references(sim)
     c = config.ppo.collector
     frames_per_batch = c.num_envs * c.steps_per_env
 
@@ -66,29 +64,34 @@ def ppo_rate(config, batches: int) -> dict:
 
 
 def estimator_rate(config, steps: int) -> dict:
+    """One ``train`` run of ``steps`` steps as the ``train`` stage trains: the pair windows, the
+    real 2D's windows beside them (``train.unlabeled_batch_size``) and the self-supervised terms;
+    the median step time after the first."""
+    from posetriplet.estimator.data import UnlabeledWindowSampler
     from posetriplet.estimator.train import build_model, train
+    from posetriplet.formats.demo import demo_views
     from posetriplet.projector.heuristic import ProjectedWindowSampler
 
     est, tc = config.estimator, config.train
-    motion = load_demo_mocap()
-    sampler = ProjectedWindowSampler.from_motion(motion, est.receptive_field, camera=config.camera, seed=[0, 1])
+    unlabeled, _, _ = demo_views(config.prepare)
+    sampler = ProjectedWindowSampler.from_motion(load_demo_mocap(), est.receptive_field, camera=config.camera,
+                                                 seed=[0, 1])
+    real = UnlabeledWindowSampler.from_motion(unlabeled, est.receptive_field, seed=[0, 4])
     model = build_model(est, sampler, 0, stats_windows=1024)
-    times = []
-    for _ in range(steps):
-        start = time.perf_counter()
-        train(model, sampler, dataclasses.replace(tc, steps=1, eval_every=0), progress=False)
-        times.append(time.perf_counter() - start)
-    steady = times[1:] or times
+    result = train(model, sampler, dataclasses.replace(tc, steps=steps, eval_every=0), progress=False,
+                   log_every=1, unlabeled=real)
+    ends = [h["seconds"] for h in result.history]
+    step_seconds = float(np.median(np.diff(ends))) if len(ends) > 1 else ends[0]
     return {"channels": est.channels, "receptive_field": est.receptive_field, "batch_size": tc.batch_size,
-            "device": str(next(model.parameters()).device), "threads": torch.get_num_threads(),
-            "seconds_per_step": float(np.median(steady)),
-            "windows_per_second": tc.batch_size / float(np.median(steady))}
+            "unlabeled_batch_size": tc.unlabeled_batch_size, "device": str(next(model.parameters()).device),
+            "threads": torch.get_num_threads(), "seconds_per_step": step_seconds,
+            "windows_per_second": tc.batch_size / step_seconds}
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--ppo-batches", type=int, default=2)
-    p.add_argument("--estimator-steps", type=int, default=3)
+    p.add_argument("--estimator-steps", type=int, default=4)
     p.add_argument("--override", default="{}", help="JSON merged into the paper profile")
     p.add_argument("--rounds", type=int, default=4)
     args = p.parse_args()

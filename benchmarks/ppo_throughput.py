@@ -36,14 +36,11 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from imitator_throughput import physics_limit  # noqa: E402
+from imitator_throughput import demo_references, physics_limit  # noqa: E402
 from torchrl._utils import timeit  # noqa: E402
 from torchrl.collectors import Collector  # noqa: E402
 
 from posetriplet.config import load_config  # noqa: E402
-from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
-from posetriplet.humanoid import Humanoid  # noqa: E402
-from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
 from posetriplet.imitator.batched_env import BatchedImitationEnv  # noqa: E402
 from posetriplet.imitator.ppo import (BudgetConfig, PretrainConfig, build_actor_critic, train_ppo,  # noqa: E402
                                       training_env)
@@ -63,10 +60,7 @@ def main():
     args = parser.parse_args()
     config = load_config(args.profile)
     sim = config.imitator
-    demo = load_demo_mocap(args.data, fps=sim.env.control_fps)
-    # Clean mocap comes with its subject: the humanoid fitted to the clips.
-    humanoid = Humanoid.from_motion(demo.split("joints_3d"), sim.humanoid)
-    refs = references_from_motion_set(demo, humanoid, sim.env.control_fps)
+    humanoid, refs = demo_references(sim, args.data)
     c = config.ppo.collector
     frames_per_batch = c.num_envs * c.steps_per_env
     torch.set_num_threads(config.ppo.torch_threads or torch.get_num_threads())
