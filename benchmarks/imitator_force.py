@@ -39,40 +39,47 @@ def main():
     parser.add_argument("--gravity-fractions", nargs="*", type=float, default=[0.9, 0.6, 0.3, 0.0])
     parser.add_argument("--caps", nargs="*", type=float, default=[1.5, 0.5, 0.25])
     parser.add_argument("--kp-scales", nargs="*", type=float, default=[1.0])
+    parser.add_argument("--leg-support", nargs="*", type=float, default=[0.0],
+                        help="share of the root force the controller carries through the supporting legs")
+    parser.add_argument("--controller", default="{}", help="JSON of further BaselineConfig fields")
     args = parser.parse_args()
     torch.set_num_threads(1)
     data = np.load(args.data)
     every = {str(c): (data[c].astype(np.float64), float(f)) for c, f in zip(data["clip_names"], data["fps"])}
     names = args.clips or list(every)
     out = {"clips": names, "runs": []}
-    for kp, cap, fraction in [(k, c, f) for k in args.kp_scales for c in args.caps for f in args.gravity_fractions]:
+    for legs, kp, cap, fraction in [(s, k, c, f) for s in args.leg_support for k in args.kp_scales
+                                    for c in args.caps for f in args.gravity_fractions]:
         base = ImitatorConfig()
         config = dataclasses.replace(base, env=dataclasses.replace(base.env, root_force_scale=cap),
                                      humanoid=dataclasses.replace(base.humanoid, kp_scale=kp))
         humanoid = Humanoid.from_motion([j for j, _ in every.values()], config.humanoid)
         refs = [reference_from_joints(*every[c], humanoid, base.env.control_fps, c) for c in names]
         weight = humanoid.total_mass * humanoid.gravity
-        controller = BaselineConfig(gravity_fraction=fraction)
+        controller = BaselineConfig(gravity_fraction=fraction, leg_support=legs,
+                                    **json.loads(args.controller))
         kw = dict(humanoid=humanoid, num_envs=len(refs), progress=False,
                   make_policy=lambda env: BaselinePolicy(env.task, controller))
         rolled = rollout_references(None, refs, config, **kw)
         falls = count_falls(None, refs, config, **kw)
         s = rolled.summary
         force = rolled.motion.frames["residual_wrench"][:, :3] / weight
-        run = {"kp_scale": kp, "cap_bw": cap, "gravity_fraction": fraction,
+        torque = rolled.motion.frames["residual_wrench"][:, 3:] / weight
+        run = {"leg_support": legs, "kp_scale": kp, "cap_bw": cap, "gravity_fraction": fraction,
                "tracking_mpjpe_mm": 1000 * s["tracking_mpjpe"],
                "tracking_p1_root_relative_mm": 1000 * s["tracking_mpjpe_root_relative"],
                "zero_termination_share": s["zero_termination_share"],
                "terminations": s["terminations"], "falls": falls["falls"],
                "residual_force_bw": s["residual_force_body_weights"],
                "vertical_bw": float(np.abs(force[:, 2]).mean()),
-               "horizontal_bw": float(np.linalg.norm(force[:, :2], axis=-1).mean())}
+               "horizontal_bw": float(np.linalg.norm(force[:, :2], axis=-1).mean()),
+               "residual_torque_bw_m": float(np.linalg.norm(torque, axis=-1).mean())}
         out["runs"].append(run)
-        print(f"kp x{kp:g}  cap {cap:4.2f} bw  gravity {fraction:3.1f} bw: world {run['tracking_mpjpe_mm']:6.1f} mm  "
+        print(f"legs {legs:g}  kp x{kp:g}  cap {cap:4.2f} bw  gravity {fraction:3.1f} bw: world {run['tracking_mpjpe_mm']:6.1f} mm  "
               f"P1 {run['tracking_p1_root_relative_mm']:5.1f} mm  "
               f"zero-term {run['zero_termination_share']:.2f} ({run['terminations']})  falls {run['falls']:2d}  "
               f"force {run['residual_force_bw']:.2f} bw (up {run['vertical_bw']:.2f}, horizontal "
-              f"{run['horizontal_bw']:.2f})", flush=True)
+              f"{run['horizontal_bw']:.2f})  torque {run['residual_torque_bw_m']:.3f} bw m", flush=True)
     print(json.dumps(out))
 
 

@@ -4,8 +4,9 @@ The demo mocap (``data/deepmimic_h36m17.npz``, at 30 Hz, on the humanoid fitted 
 comes with its subject) is split by clip: ``--held-out`` clips are never trained on, the others are.
 
 1. the no-learning controller (PD tracking + PD root wrench,
-   :class:`posetriplet.imitator.baseline.BaselinePolicy`, ``--gravity-fraction`` body weights of
-   gravity fed forward) plays every clip once with fail-safe resets;
+   :class:`posetriplet.imitator.baseline.BaselinePolicy`, the profile's ``imitator.controller``,
+   e.g. how much of the root force its legs carry; ``--gravity-fraction`` overrides its gravity
+   feed-forward) plays every clip once with fail-safe resets;
 2. a policy is trained with PPO on the training clips for ``--minutes`` of wall-clock time
    (behaviour cloning of that controller first, when the profile's ``ppo.pretrain.frames`` is set;
    the cloning counts against the time budget), then plays every clip once, deterministically;
@@ -20,7 +21,8 @@ joints to the reference's, fail-safe frames measured on the state that failed), 
 (the same root-relative: Human3.6M's P1), ``zero_termination_share``
 and ``terminations`` (fail-safe resets of the profile's termination rule), ``falls`` and
 ``zero_fall_share`` (the paper's fall rule, :func:`posetriplet.imitator.rollout.count_falls`),
-``residual_force_bw`` (mean residual root force norm / body weight), ``fail_safe_share``,
+``residual_force_bw`` (mean residual root force norm / body weight), ``residual_torque_bw_m``
+(mean residual root torque norm / body weight, in metres), ``fail_safe_share``,
 ``jitter_ratio`` and ``foot_skating_ratio`` (imitated / reference). Frame-weighted means.
 
 Variants (the force trade-off): ``--override`` merges a JSON object into the profile, e.g.
@@ -52,7 +54,7 @@ from posetriplet.config import load_config, to_dict  # noqa: E402
 from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
 from posetriplet.humanoid import Humanoid  # noqa: E402
 from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
-from posetriplet.imitator.baseline import BaselineConfig, BaselinePolicy  # noqa: E402
+from posetriplet.imitator.baseline import BaselinePolicy  # noqa: E402
 from posetriplet.imitator.batched_env import BatchedImitationEnv  # noqa: E402
 from posetriplet.imitator.ppo import train_ppo  # noqa: E402
 from posetriplet.imitator.rollout import count_falls, policy_of, rollout_references  # noqa: E402
@@ -73,7 +75,8 @@ def measure(rollout, falls) -> dict:
         "tracking_p1_mm": 1000 * s["tracking_mpjpe_root_relative"],
         "zero_termination_share": s["zero_termination_share"],
         "terminations": s["terminations"], "falls": falls["falls"], "zero_fall_share": falls["zero_fall_share"],
-        "residual_force_bw": s["residual_force_body_weights"], "fail_safe_share": s["fail_safe_share"],
+        "residual_force_bw": s["residual_force_body_weights"],
+        "residual_torque_bw_m": s["residual_torque_body_weight_metres"], "fail_safe_share": s["fail_safe_share"],
         "jitter_ratio": ratio(s["jitter"], s["reference_jitter"]),
         "foot_skating_ratio": ratio(s["foot_skating"], s["reference_foot_skating"]),
         "diverged": s["diverged"], "per_clip": {r["name"]: {"terminations": r["terminations"],
@@ -99,9 +102,9 @@ def main():
     parser.add_argument("--noisy-minutes", type=float, default=0.0, help="fine-tuning budget on the noisy clips")
     parser.add_argument("--noise", type=float, default=0.02, help="jitter std per axis (m)")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
-    parser.add_argument("--gravity-fraction", type=float, default=BaselineConfig.gravity_fraction,
-                        help="gravity feed-forward of the controller cloned and compared with (not the one "
-                             "env.base_controller adds: that one is the default)")
+    parser.add_argument("--gravity-fraction", type=float, default=None,
+                        help="gravity feed-forward of the controller compared with (default: the "
+                             "profile's imitator.controller, which is also what is cloned or added)")
     parser.add_argument("--override", default="{}", help="JSON merged into the profile")
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--policy", default=None, help="evaluate this checkpoint instead of training one")
@@ -129,7 +132,8 @@ def main():
         noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0), humanoid, sim.env.control_fps,
                                                source=f"noisy {k}") for k, m in sets.items()}
     envs = config.imitate.rollout_envs
-    controller_config = BaselineConfig(gravity_fraction=args.gravity_fraction)
+    controller_config = sim.controller if args.gravity_fraction is None else \
+        dataclasses.replace(sim.controller, gravity_fraction=args.gravity_fraction)
 
     def controller(env):
         return BaselinePolicy(env.task, controller_config)
@@ -209,7 +213,7 @@ def main():
             print(f"{name:8s} {split:10s} world {s['tracking_mpjpe_mm']:6.1f} mm  P1 {s['tracking_p1_mm']:5.1f} mm  "
                   f"zero-term "
                   f"{s['zero_termination_share']:.2f} ({s['terminations']})  falls {s['falls']}  "
-                  f"force {s['residual_force_bw']:.2f} bw  jitter x{s['jitter_ratio']:.2f}  "
+                  f"force {s['residual_force_bw']:.2f} bw  torque {s['residual_torque_bw_m']:.3f} bw m  jitter x{s['jitter_ratio']:.2f}  "
                   f"skating x{s['foot_skating_ratio']:.2f}")
     (out_dir / "result.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result))

@@ -9,14 +9,20 @@ ppo:
   # About 4 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
   # four-round demo finishes within an hour; benchmarks/imitator_tracking.py trains 20 min.
   budget: {total_frames: 400000}
-  # Clone the no-learning controller first: a from-scratch policy cannot learn balance in a
-  # CPU budget of minutes (the paper's budget was thousands of 50k-sample iterations).
+  # Without env.base_controller, clone the no-learning controller first: a from-scratch policy
+  # cannot learn balance in a CPU budget of minutes (the paper's: thousands of 50k-sample
+  # iterations). The default below adds the controller instead, so nothing is cloned.
   pretrain: {frames: 40000}
 imitate:
   reimitate_frames: 100000
 imitator:
   # 1/150 s physics x 5 substeps = 30 Hz control (measured stable, benchmarks/imitator_baseline.py).
-  env: {num_threads: 2, max_episode_steps: 300}
+  # The policy corrects the no-learning controller (residual policy learning), whose legs carry
+  # the body; the residual root force is capped at 0.5 body weights per axis. On 5 demo clips
+  # never trained on (benchmarks/imitator_tracking.py, 4 min): P1 36.8 mm, no termination,
+  # 0.23 body weights (cloned policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
+  env: {num_threads: 2, max_episode_steps: 300, base_controller: true, root_force_scale: 0.5}
+  controller: {leg_support: 1.0}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
 # minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
 estimator: {channels: 256, filter_widths: [3, 3, 3]}

@@ -21,40 +21,33 @@ Use it as a policy on either driver's tensordicts::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
 from .task import ImitationTask, heading_of, quat_to_mat, yaw_matrix
+from .task_config import ControllerConfig
 
 
-@dataclass(frozen=True)
-class BaselineConfig:
-    """Gains of the root wrench of the baseline controller."""
-
-    gravity_fraction: float = 0.9
-    """Upward feed-forward force, in body weights."""
-    position_frequency: float = 1.0
-    """Natural frequency (Hz) of the root position PD (critically damped)."""
-    orientation_frequency: float = 2.0
-    """Natural frequency (Hz) of the root orientation PD (critically damped)."""
-    tilt_inertia: float = 4.0
-    """Effective inertia (kg m^2) against which roll and pitch are controlled."""
-    yaw_inertia: float = 0.5
-    """Effective inertia (kg m^2) against which yaw is controlled (the pelvis turns the
-    legs and trunk only through the servos, so it is much smaller)."""
+#: The controller's gains (section ``imitator.controller`` of the config).
+BaselineConfig = ControllerConfig
 
 
 class BaselinePolicy:
     """Callable policy: reads ``("info", "qpos"|"qvel"|"sequence"|"frame")``, writes ``action``."""
 
-    def __init__(self, task: ImitationTask, config: BaselineConfig = BaselineConfig()):
-        self.task, self.config = task, config
+    def __init__(self, task: ImitationTask, config: ControllerConfig | None = None):
+        """``config``: the controller's gains; ``None``: the task's ``imitator.controller``."""
+        self.task, self.config = task, config if config is not None else task.config.controller
         self._data = mujoco.MjData(task.humanoid.model)
         self._cache = None
+        m = task.humanoid.model
+        self._feet = [m.body(f"{side}_foot").id for side in ("l", "r")]
+        self._soles = [m.geom(f"{side}_foot_geom").id for side in ("l", "r")]
+        # The four corners of each sole, in the foot geom's frame.
+        corners = np.array([[x, y, -1] for x in (-1, 1) for y in (-1, 1)], float)
+        self._corners = [corners * m.geom_size[g] for g in self._soles]
 
     def _kinematics(self, qpos):
         if self._cache is None or self._cache[0] is not qpos:
@@ -102,12 +95,79 @@ class BaselinePolicy:
         lift = np.zeros_like(force)
         lift[:, 2] = c.gravity_fraction * m * g
         torque += np.cross(lever, lift)
+        action = np.zeros((len(qpos), task.action_size))
+        if c.leg_support > 0:
+            hinge_torque, force, torque = self._through_legs(qpos, force, torque)
+            action[:, :task.num_hinges] = hinge_torque / (self.task.humanoid.kp * task.env.action_scale)
         # The task applies the wrench in the heading frame, scaled: invert that.
         local = np.concatenate([np.einsum("nij,nj->ni", inv, force),
                                 np.einsum("nij,nj->ni", inv, torque)], axis=1)
-        action = np.zeros((len(qpos), task.action_size))
         action[:, task.num_hinges:] = local / task.wrench_scale
         return np.clip(action, -1.0, 1.0)
+
+    def _through_legs(self, qpos, force, torque):
+        """Hand the part of the root force that the supporting feet can give to the legs.
+
+        The floor can push with the wanted force ``F`` without turning the body where the line
+        through the centre of mass along ``F`` meets the floor: that is the wanted centre of
+        pressure. It is split between the supporting feet (on the segment between them) and
+        each foot's share acts at the point of its sole nearest to it. A foot that the floor
+        pushes with ``F`` at point ``p`` needs the torques ``-J_p^T F`` at its leg's joints
+        (``J_p`` the Jacobian of ``p``). Returns those torques ``(N, hinges)`` and the
+        residual force and torque left at the root: the root no longer gets the feet's
+        forces, nor their moment ``(p - pelvis) x F``.
+        """
+        c, h = self.config, self.task.humanoid
+        m, d = h.model, self._data
+        _, com, pel = self._kinematics(qpos)
+        N = len(qpos)
+        up = c.leg_support * np.maximum(force[:, 2], 0.0)
+        flat = force[:, :2] / np.maximum(force[:, 2:3], 1e-9)
+        flat *= np.minimum(1.0, c.friction_share / np.maximum(np.linalg.norm(flat, axis=1), 1e-9))[:, None]
+        pressure = com[:, :2] - flat * com[:, 2:3]                        # wanted centre of pressure
+        hinge_torque = np.zeros((N, h.num_hinges))
+        residual_force, residual_torque = force.copy(), torque.copy()
+        jac = np.zeros((3, m.nv))
+        for n, q in enumerate(qpos):
+            if up[n] <= 0:
+                continue
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            points, capacity = np.zeros((2, 3)), np.zeros(2)
+            for f, geom in enumerate(self._soles):
+                rot = d.geom_xmat[geom].reshape(3, 3)
+                centre = d.geom_xpos[geom]
+                corners = self._corners[f]
+                touching = (centre + corners @ rot.T)[:, 2] < c.contact_height
+                if not touching.any():
+                    continue
+                # A sole flat on the floor can take the whole share; one on its heel or toe
+                # (two corners) half of it, on one corner a quarter.
+                capacity[f] = touching.mean() if c.partial_contact else 1.0
+                if c.support_point == "ankle":
+                    points[f] = d.xpos[self._feet[f]]
+                else:
+                    # The centre of pressure can only be where the sole touches.
+                    aim = rot.T @ (np.array([pressure[n, 0], pressure[n, 1], 0.0]) - centre)
+                    lo, hi = corners[touching].min(0), corners[touching].max(0)
+                    points[f] = centre + rot @ np.clip(aim, lo, hi)
+            if not capacity.any():
+                continue
+            if capacity.all():
+                span = points[1, :2] - points[0, :2]
+                t = float(np.clip(np.dot(pressure[n] - points[0, :2], span) / max(span @ span, 1e-9), 0, 1))
+                share = np.array([1.0 - t, t]) * capacity
+            else:
+                share = capacity
+            total = np.array([flat[n, 0] * up[n], flat[n, 1] * up[n], up[n]])
+            for f in np.flatnonzero(share > 0):
+                foot_force = share[f] * total
+                mujoco.mj_jac(m, d, jac, None, points[f], self._feet[f])
+                hinge_torque[n] -= jac[:, 6:].T @ foot_force
+                residual_force[n] -= foot_force
+                residual_torque[n] -= np.cross(points[f] - pel[n], foot_force)
+        return hinge_torque, residual_force, residual_torque
 
     def __call__(self, tensordict):
         info = tensordict.get("info")

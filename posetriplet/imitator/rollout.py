@@ -130,6 +130,7 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
             dropped.append(name)
             continue
         force = np.linalg.norm(wrench[s][1:, :3], axis=-1)
+        torque = np.linalg.norm(wrench[s][1:, 3:], axis=-1)
         state, tracked = tracking_errors(joints[s], ref_joints[s], fail_safe[s],
                                          None if reached is None else reached[s])
         ref = np.asarray(ref_joints[s], dtype=np.float64)
@@ -146,6 +147,8 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
             "fail_safe_share": fail_share,
             "residual_force": float(force.mean()) if len(force) else 0.0,
             "residual_force_body_weights": float(force.mean() / body_weight) if len(force) else 0.0,
+            # (torque per body weight: metres; the balance moment the root still gets)
+            "residual_torque_body_weight_metres": float(torque.mean() / body_weight) if len(torque) else 0.0,
             "reward": float(reward[s][1:].mean()) if len(reward[s]) > 1 else float("nan"),
             **physics_metrics(joints[s], fps),
             **{f"reference_{k}": v for k, v in physics_metrics(ref_joints[s], fps).items()},
@@ -204,7 +207,7 @@ def _finish(names, fps, joints, qpos, qvel, ref_joints, wrench, reward, terminat
         "falls_per_minute": float(terms.sum() / (weights.sum() / fps / 60.0)),
     }
     for k in ("tracking_mpjpe", "tracking_mpjpe_root_relative", "fail_safe_share", "residual_force",
-              "residual_force_body_weights", "reward", "foot_skating", "ground_penetration", "floating",
+              "residual_force_body_weights", "residual_torque_body_weight_metres", "reward", "foot_skating", "ground_penetration", "floating",
               "jitter", "reference_foot_skating", "reference_ground_penetration", "reference_floating",
               "reference_jitter"):
         values = np.array([r[k] for r in evaluated], dtype=np.float64)

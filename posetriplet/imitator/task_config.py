@@ -257,6 +257,48 @@ class TerminationConfig:
 
 
 @dataclass(frozen=True)
+class ControllerConfig:
+    """The no-learning controller (:class:`~.baseline.BaselinePolicy`): its root wrench and
+    how much of it the legs carry."""
+
+    gravity_fraction: float = 0.9
+    """Upward feed-forward force, in body weights."""
+    position_frequency: float = 1.0
+    """Natural frequency (Hz) of the root position PD (critically damped)."""
+    orientation_frequency: float = 2.0
+    """Natural frequency (Hz) of the root orientation PD (critically damped)."""
+    tilt_inertia: float = 4.0
+    """Effective inertia (kg m^2) against which roll and pitch are controlled."""
+    yaw_inertia: float = 0.5
+    """Effective inertia (kg m^2) against which yaw is controlled (the pelvis turns the
+    legs and trunk only through the servos, so it is much smaller)."""
+    leg_support: float = 0.0
+    """Share (0-1) of the root force that is carried through the legs where a foot is on the
+    floor: that share is split over the supporting feet and turned into leg joint torques
+    (Jacobian transpose, added to the PD targets as ``torque / kp``), so the floor, not the
+    residual wrench, holds the body up; what the feet cannot give (pulling, beyond friction,
+    in flight), the rest of the share and the balance moment stay in the residual wrench."""
+    contact_height: float = 0.01
+    """A corner of a sole touches the floor within this height of it (m); a foot with a
+    touching corner supports."""
+    partial_contact: bool = True
+    """A foot on its heel, toe or edge takes the share of its force that its touching corners
+    are of four (flat: all of it); ``False``: any touching foot takes all of it."""
+    friction_share: float = 0.5
+    """Horizontal force a supporting foot may take, as a share of its vertical force."""
+    support_point: str = "sole"
+    """Where a supporting foot's force acts: ``ankle``, or ``sole``: the point of the sole
+    nearest to the wanted centre of pressure (the ankle servos then shift it)."""
+
+    def __post_init__(self):
+        if not 0.0 <= self.leg_support <= 1.0:
+            raise InputError("config.imitator.controller", f"leg_support must be in [0, 1], got {self.leg_support}")
+        if self.support_point not in ("ankle", "sole"):
+            raise InputError("config.imitator.controller",
+                             f"support_point {self.support_point!r} is not one of ankle, sole")
+
+
+@dataclass(frozen=True)
 class ImitatorConfig:
     """The imitator's simulation and task (the PPO trainer has its own section)."""
 
@@ -270,6 +312,9 @@ class ImitatorConfig:
     """Early termination."""
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     """Round-0 random root paths."""
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    """The no-learning controller: what behaviour cloning imitates, what ``env.base_controller``
+    adds to the policy's action, and the baseline the learned policy is compared with."""
 
     def validate(self, source: str = "config.imitator") -> None:
         if self.termination.rule not in TERMINATION_RULES:

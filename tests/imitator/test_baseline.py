@@ -62,3 +62,57 @@ def test_base_controller_env_makes_a_zero_action_the_controller(refs, config, hu
     assert on.summary["residual_force_body_weights"] == pytest.approx(off.summary["residual_force_body_weights"])
     assert on.summary["residual_force_body_weights"] > 0.5
     assert on.summary["reward"] == pytest.approx(off.summary["reward"])
+
+
+def _with_controller(config, **fields):
+    import dataclasses
+
+    return dataclasses.replace(config, controller=dataclasses.replace(config.controller, **fields))
+
+
+def test_legs_carry_the_body_instead_of_the_root_on_walk(refs, config, humanoid):
+    walk = [refs[0]]
+    steps = len(walk[0]) - 1
+    legs = _with_controller(config, leg_support=1.0)
+    env = BatchedImitationEnv(walk, legs, 1, seed=0, mode="rollout", humanoid=humanoid)
+    err, terminations, force = track(env, BaselinePolicy(env.task), steps)
+    # Measured: 0.13 body weights through the root (0.95 when the root carries the body),
+    # world error 35 mm (18 mm), no termination.
+    assert force < 0.25 and terminations == 0 and err < 0.06
+    env = BatchedImitationEnv(walk, config, 1, seed=0, mode="rollout", humanoid=humanoid)
+    _, _, carried = track(env, BaselinePolicy(env.task), steps)
+    assert carried > 0.8
+
+
+def test_a_standing_body_is_held_up_by_its_feet(config, humanoid):
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    standing = humanoid.forward_kinematics(humanoid.standing_qpos())
+    ref = reference_from_joints(np.repeat(standing[None], 60, axis=0), 30.0, humanoid, 30.0, "stand")
+    legs = _with_controller(config, leg_support=1.0)
+    env = BatchedImitationEnv([ref], legs, 1, seed=0, mode="rollout", humanoid=humanoid)
+    with torch.no_grad():
+        roll = env.rollout(59, BaselinePolicy(env.task), break_when_any_done=False)
+    task, weight = env.task, humanoid.total_mass * humanoid.gravity
+    wrench = roll["action"][..., task.num_hinges:].numpy() * task.wrench_scale
+    # The floor carries the weight (a wrong sign in the leg torques would fold the knees or
+    # push the body off the floor, and the root's PD would have to catch it).
+    assert np.linalg.norm(wrench[..., :3], axis=-1).mean() < 0.05 * weight
+    # Measured: the root within 1 mm of its height, joints 2 mm off (with the leg torques'
+    # sign flipped: 15 mm and 48 mm).
+    root = roll["next", "info", "qpos"][..., 2].numpy()
+    assert np.abs(root - ref.qpos[0, 2]).max() < 0.005
+    joints = roll["next", "info", "joints"].numpy()
+    assert np.linalg.norm(joints - ref.joints[1:60], axis=-1).mean() < 0.01
+    # ... through the knees and hips: their PD targets are offset to push.
+    assert np.abs(roll["action"][..., :task.num_hinges].numpy()).max() > 0.05
+
+
+@pytest.mark.parametrize("fields, message", [({"leg_support": 1.5}, r"leg_support must be in \[0, 1\]"),
+                                             ({"support_point": "toe"}, "support_point 'toe'")])
+def test_controller_config_errors(fields, message):
+    from posetriplet.errors import InputError
+    from posetriplet.imitator.task_config import ControllerConfig
+
+    with pytest.raises(InputError, match=message):
+        ControllerConfig(**fields)

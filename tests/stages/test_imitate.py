@@ -43,9 +43,11 @@ def test_imitate_stage_smoke_with_warm_start(tmp_path):
         assert np.isfinite(arr).all()
     assert motion.attrs["provenance"]["stage"] == "imitate"
     assert ckpt.frames == 256 and ckpt.config["ppo"]["budget"]["total_frames"] == 256
-    # the statistics saw the cloned controller's frames (smoke: 128) and every PPO frame
-    assert metrics["training"]["pretrain"]["frames"] == 128
-    assert int(ckpt.model.normalizer.count) == 128 + 256
+    # the profile's policy corrects the no-learning controller (env.base_controller), so
+    # nothing is cloned (cloning: tests/imitator/test_ppo.py); the statistics saw every PPO frame
+    assert ckpt.config["imitator"]["env"]["base_controller"] is True
+    assert metrics["training"]["pretrain"] is None
+    assert int(ckpt.model.normalizer.count) == 256
     assert metrics["training"]["frames"] == 256
     assert metrics["rollout"]["sequences"] == 2 and "zero_termination_share" in metrics["rollout"]
 
@@ -53,7 +55,7 @@ def test_imitate_stage_smoke_with_warm_start(tmp_path):
     motion2, ckpt2, metrics2 = stage("second", "--init-policy", str(tmp_path / "first.pt"))
     assert ckpt2.frames == 512 and len(ckpt2.history) == len(ckpt.history) + 2
     assert metrics2["training"]["pretrain"] is None  # a warm start is not cloned again
-    assert int(ckpt2.model.normalizer.count) == 128 + 256 + 256
+    assert int(ckpt2.model.normalizer.count) == 256 + 256
     assert motion2.attrs["provenance"]["inputs"]["init_policy"]["path"].endswith("first.pt")
 
     # and the simulated motion exports to BVH from its joint angles
