@@ -73,13 +73,16 @@ def main():
                "residual_force_bw": s["residual_force_body_weights"],
                "vertical_bw": float(np.abs(force[:, 2]).mean()),
                "horizontal_bw": float(np.linalg.norm(force[:, :2], axis=-1).mean()),
-               "residual_torque_bw_m": float(np.linalg.norm(torque, axis=-1).mean())}
+               "residual_torque_bw_m": float(np.linalg.norm(torque, axis=-1).mean()),
+               "jitter_ratio": s["jitter"] / s["reference_jitter"],
+               "foot_skating_ratio": s["foot_skating"] / s["reference_foot_skating"]}
         out["runs"].append(run)
         print(f"legs {legs:g}  kp x{kp:g}  cap {cap:4.2f} bw  gravity {fraction:3.1f} bw: world {run['tracking_mpjpe_mm']:6.1f} mm  "
               f"P1 {run['tracking_p1_root_relative_mm']:5.1f} mm  "
               f"zero-term {run['zero_termination_share']:.2f} ({run['terminations']})  falls {run['falls']:2d}  "
               f"force {run['residual_force_bw']:.2f} bw (up {run['vertical_bw']:.2f}, horizontal "
-              f"{run['horizontal_bw']:.2f})  torque {run['residual_torque_bw_m']:.3f} bw m", flush=True)
+              f"{run['horizontal_bw']:.2f})  torque {run['residual_torque_bw_m']:.3f} bw m  "
+              f"jitter x{run['jitter_ratio']:.2f}  skating x{run['foot_skating_ratio']:.2f}", flush=True)
     print(json.dumps(out))
 
 
