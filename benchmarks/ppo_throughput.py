@@ -57,8 +57,9 @@ def main():
     parser.add_argument("--profile", default="default")
     parser.add_argument("--batches", type=int, default=8)
     parser.add_argument("--limit-seconds", type=float, default=3.0)
+    parser.add_argument("--override", default="{}", help="JSON merged into the profile")
     args = parser.parse_args()
-    config = load_config(args.profile)
+    config = load_config(args.profile, json.loads(args.override))
     sim = config.imitator
     humanoid, refs = demo_references(sim, args.data)
     c = config.ppo.collector
@@ -107,7 +108,7 @@ def main():
     limit_fps = float(np.median(limits))
 
     out = {
-        "profile": args.profile, "num_envs": c.num_envs, "threads": sim.env.num_threads,
+        "profile": args.profile, "override": json.loads(args.override), "num_envs": c.num_envs, "threads": sim.env.num_threads,
         "frames_per_batch": frames_per_batch, "epochs": config.ppo.optim.epochs,
         "minibatch_size": config.ppo.optim.minibatch_size, "hidden": list(config.ppo.network.hidden),
         "observation_size": env.observation_spec["observation"].shape[-1], "action_size": humanoid.num_hinges + 6,
