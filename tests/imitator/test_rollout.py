@@ -14,7 +14,10 @@ from posetriplet.humanoid.retarget import ReferenceMotion
 from posetriplet.imitator.rollout import _finish, rollout_references, rollout_round0, tracking_errors
 from posetriplet.store import MotionSet, read_store, write_store
 
-CONFIG = load_config("smoke")
+#: The plain environment (a zero action is PD tracking alone, nothing holds the body up), not
+#: the profile's residual policy on the controller: these tests are of the rollout machinery.
+PLAIN = {"imitator": {"env": {"base_controller": False, "root_force_scale": 1.5}, "controller": {"leg_support": 0.0}}}
+CONFIG = load_config("smoke", PLAIN)
 
 
 @pytest.fixture(scope="module")
