@@ -13,6 +13,11 @@ It is expressed as an action of the task (clipped to
 [-1, 1]), so the residual-force penalty and every metric apply to it unchanged; the
 learned policy must beat it on tracking error and on mean residual force.
 
+With ``leg_support`` (``imitator.controller``) the part of the root force that the feet on the
+floor can give is carried by the legs instead: it becomes leg joint torques (Jacobian transpose
+at the wanted centre of pressure) added to the PD targets, and only the rest stays in the
+residual wrench (docs/imitator.md, "Legs that carry the body").
+
 Use it as a policy on either driver's tensordicts::
 
     policy = BaselinePolicy(env.task)
