@@ -27,9 +27,10 @@ import torch  # noqa: E402
 
 from posetriplet.humanoid import Humanoid  # noqa: E402
 from posetriplet.humanoid.retarget import reference_from_joints  # noqa: E402
-from posetriplet.imitator.baseline import BaselineConfig, BaselinePolicy  # noqa: E402
+from posetriplet.imitator.baseline import BaselinePolicy  # noqa: E402
 from posetriplet.imitator.rollout import count_falls, rollout_references  # noqa: E402
 from posetriplet.imitator.task import ImitatorConfig  # noqa: E402
+from posetriplet.imitator.task_config import ControllerConfig  # noqa: E402
 
 
 def main():
@@ -41,7 +42,7 @@ def main():
     parser.add_argument("--kp-scales", nargs="*", type=float, default=[1.0])
     parser.add_argument("--leg-support", nargs="*", type=float, default=[0.0],
                         help="share of the root force the controller carries through the supporting legs")
-    parser.add_argument("--controller", default="{}", help="JSON of further BaselineConfig fields")
+    parser.add_argument("--controller", default="{}", help="JSON of further imitator.controller (ControllerConfig) fields")
     args = parser.parse_args()
     torch.set_num_threads(1)
     data = np.load(args.data)
@@ -56,7 +57,7 @@ def main():
         humanoid = Humanoid.from_motion([j for j, _ in every.values()], config.humanoid)
         refs = [reference_from_joints(*every[c], humanoid, base.env.control_fps, c) for c in names]
         weight = humanoid.total_mass * humanoid.gravity
-        controller = BaselineConfig(gravity_fraction=fraction, leg_support=legs,
+        controller = ControllerConfig(gravity_fraction=fraction, leg_support=legs,
                                     **json.loads(args.controller))
         kw = dict(humanoid=humanoid, num_envs=len(refs), progress=False,
                   make_policy=lambda env: BaselinePolicy(env.task, controller))

@@ -35,17 +35,14 @@ from .task import ImitationTask, heading_of, quat_to_mat, yaw_matrix
 from .task_config import ControllerConfig
 
 
-#: The controller's gains (section ``imitator.controller`` of the config).
-BaselineConfig = ControllerConfig
-
-
 class BaselinePolicy:
     """Callable policy: reads ``("info", "qpos"|"qvel"|"sequence"|"frame")``, writes ``action``."""
 
     def __init__(self, task: ImitationTask, config: ControllerConfig | None = None):
         """``config``: the controller's gains; ``None``: the task's ``imitator.controller``."""
         self.task, self.config = task, config if config is not None else task.config.controller
-        self._data = mujoco.MjData(task.humanoid.model)
+        # One MjData per simulation, so that the leg support reuses the kinematics of each.
+        self._datas: list = []
         self._cache = None
         m = task.humanoid.model
         self._feet = [m.body(f"{side}_foot").id for side in ("l", "r")]
@@ -56,9 +53,12 @@ class BaselinePolicy:
 
     def _kinematics(self, qpos):
         if self._cache is None or self._cache[0] is not qpos:
-            m, d, pelvis = self.task.humanoid.model, self._data, self.task.humanoid.pelvis_id
+            m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
+            while len(self._datas) < len(qpos):
+                self._datas.append(mujoco.MjData(m))
             com, pel = np.empty((len(qpos), 3)), np.empty((len(qpos), 3))
             for n, q in enumerate(qpos):
+                d = self._datas[n]
                 d.qpos[:] = q
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_comPos(m, d)
@@ -123,8 +123,8 @@ class BaselinePolicy:
         forces, nor their moment ``(p - pelvis) x F``.
         """
         c, h = self.config, self.task.humanoid
-        m, d = h.model, self._data
-        _, com, pel = self._kinematics(qpos)
+        m = h.model
+        _, com, pel = self._kinematics(qpos)  # (and each simulation's MjData at its qpos)
         N = len(qpos)
         up = c.leg_support * np.maximum(force[:, 2], 0.0)
         flat = force[:, :2] / np.maximum(force[:, 2:3], 1e-9)
@@ -133,12 +133,10 @@ class BaselinePolicy:
         hinge_torque = np.zeros((N, h.num_hinges))
         residual_force, residual_torque = force.copy(), torque.copy()
         jac = np.zeros((3, m.nv))
-        for n, q in enumerate(qpos):
+        for n in range(N):
             if up[n] <= 0:
                 continue
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
+            d = self._datas[n]
             points, capacity = np.zeros((2, 3)), np.zeros(2)
             for f, geom in enumerate(self._soles):
                 rot = d.geom_xmat[geom].reshape(3, 3)
