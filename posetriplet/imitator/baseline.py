@@ -49,21 +49,53 @@ class BaselinePolicy:
         self._soles = [m.geom(f"{side}_foot_geom").id for side in ("l", "r")]
         # The four corners of each sole, in the foot geom's frame.
         corners = np.array([[x, y, -1] for x in (-1, 1) for y in (-1, 1)], float)
-        self._corners = [corners * m.geom_size[g] for g in self._soles]
+        self._corners = np.stack([corners * m.geom_size[g] for g in self._soles])
+        # The hinge degrees of freedom (all but the root's six) and, per foot, which of them
+        # move it: those of the foot's body and its ancestors (the columns mj_jac fills).
+        self._hinge_dofs = np.arange(6, m.nv)
+        chain = np.zeros((2, len(self._hinge_dofs)), bool)
+        for f, body in enumerate(self._feet):
+            ancestors = set()
+            while body > 0:
+                ancestors.add(body)
+                body = m.body_parentid[body]
+            chain[f] = [m.jnt_bodyid[m.dof_jntid[dof]] in ancestors for dof in self._hinge_dofs]
+        self._chain = chain
+        # mj_jac measures a point's offset from the centre of mass of its chain's root body.
+        self._roots = [m.body_rootid[body] for body in self._feet]
 
     def _kinematics(self, qpos):
+        """Each simulation's kinematics at ``qpos`` (one MjData each), cached for the call:
+        ``(qpos, com, pelvis_com, support)``, ``support`` the arrays the leg support reads."""
         if self._cache is None or self._cache[0] is not qpos:
             m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
             while len(self._datas) < len(qpos):
                 self._datas.append(mujoco.MjData(m))
-            com, pel = np.empty((len(qpos), 3)), np.empty((len(qpos), 3))
-            for n, q in enumerate(qpos):
-                d = self._datas[n]
+            n = len(qpos)
+            com, pel = np.empty((n, 3)), np.empty((n, 3))
+            legs = self.config.leg_support > 0
+            if legs:
+                hinges = self._hinge_dofs
+                support = {"sole_rot": np.empty((n, 2, 9)), "sole_pos": np.empty((n, 2, 3)),
+                           "ankle": np.empty((n, 2, 3)), "cdof": np.empty((n, len(hinges), 6)),
+                           "origin": np.empty((n, 2, 3))}
+            else:
+                support = None
+            for k, q in enumerate(qpos):
+                d = self._datas[k]
                 d.qpos[:] = q
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_comPos(m, d)
-                com[n], pel[n] = d.subtree_com[pelvis], d.xipos[pelvis]
-            self._cache = (qpos, com, pel)
+                com[k], pel[k] = d.subtree_com[pelvis], d.xipos[pelvis]
+                if legs:
+                    support["sole_rot"][k] = d.geom_xmat[self._soles]
+                    support["sole_pos"][k] = d.geom_xpos[self._soles]
+                    support["ankle"][k] = d.xpos[self._feet]
+                    support["cdof"][k] = d.cdof[hinges]
+                    support["origin"][k] = d.subtree_com[self._roots]
+            if legs:
+                support["sole_rot"] = support["sole_rot"].reshape(n, 2, 3, 3)
+            self._cache = (qpos, com, pel, support)
         return self._cache
 
     def _com(self, qpos):
@@ -123,53 +155,54 @@ class BaselinePolicy:
         forces, nor their moment ``(p - pelvis) x F``.
         """
         c, h = self.config, self.task.humanoid
-        m = h.model
-        _, com, pel = self._kinematics(qpos)  # (and each simulation's MjData at its qpos)
-        N = len(qpos)
+        _, com, pel, legs = self._kinematics(qpos)
+        n = len(qpos)
         up = c.leg_support * np.maximum(force[:, 2], 0.0)
         flat = force[:, :2] / np.maximum(force[:, 2:3], 1e-9)
         flat *= np.minimum(1.0, c.friction_share / np.maximum(np.linalg.norm(flat, axis=1), 1e-9))[:, None]
         pressure = com[:, :2] - flat * com[:, 2:3]                        # wanted centre of pressure
-        hinge_torque = np.zeros((N, h.num_hinges))
+        rot, centre, corners = legs["sole_rot"], legs["sole_pos"], self._corners   # (N, 2, 3, 3), (N, 2, 3), (2, 4, 3)
+        touching = (centre[:, :, None] + corners[None] @ np.swapaxes(rot, -1, -2))[..., 2] < c.contact_height
+        touches = touching.any(-1) & (up > 0)[:, None]                 # (N, 2): a foot that can push
+        # A sole flat on the floor can take the whole share; one on its heel or toe (two
+        # corners) half of it, on one corner a quarter.
+        capacity = np.where(touches, touching.mean(-1) if c.partial_contact else 1.0, 0.0)
+        if c.support_point == "ankle":
+            points = legs["ankle"]
+        else:
+            # The centre of pressure can only be where the sole touches.
+            target = np.concatenate([pressure, np.zeros((n, 1))], axis=1)
+            aim = (np.swapaxes(rot, -1, -2) @ (target[:, None] - centre)[..., None])[..., 0]
+            inside = touching[..., None]
+            lo = np.where(inside, corners[None], np.inf).min(-2)
+            hi = np.where(inside, corners[None], -np.inf).max(-2)
+            local = np.where(touches[..., None], np.clip(aim, lo, hi), 0.0)
+            points = centre + (rot @ local[..., None])[..., 0]
+        span = points[:, 1, :2] - points[:, 0, :2]
+        along = ((pressure - points[:, 0, :2])[:, None] @ span[..., None])[:, 0, 0] / \
+            np.maximum((span[:, None] @ span[..., None])[:, 0, 0], 1e-9)
+        t = np.clip(along, 0.0, 1.0)
+        both = capacity.all(-1)[:, None]
+        share = np.where(both, np.stack([1.0 - t, t], axis=1) * capacity, capacity)
+        total = np.stack([flat[:, 0] * up, flat[:, 1] * up, up], axis=1)
+        hinge_torque = np.zeros((n, h.num_hinges))
         residual_force, residual_torque = force.copy(), torque.copy()
-        jac = np.zeros((3, m.nv))
-        for n in range(N):
-            if up[n] <= 0:
+        cdof = legs["cdof"]
+        for f in range(2):
+            pushing = share[:, f] > 0
+            if not pushing.any():
                 continue
-            d = self._datas[n]
-            points, capacity = np.zeros((2, 3)), np.zeros(2)
-            for f, geom in enumerate(self._soles):
-                rot = d.geom_xmat[geom].reshape(3, 3)
-                centre = d.geom_xpos[geom]
-                corners = self._corners[f]
-                touching = (centre + corners @ rot.T)[:, 2] < c.contact_height
-                if not touching.any():
-                    continue
-                # A sole flat on the floor can take the whole share; one on its heel or toe
-                # (two corners) half of it, on one corner a quarter.
-                capacity[f] = touching.mean() if c.partial_contact else 1.0
-                if c.support_point == "ankle":
-                    points[f] = d.xpos[self._feet[f]]
-                else:
-                    # The centre of pressure can only be where the sole touches.
-                    aim = rot.T @ (np.array([pressure[n, 0], pressure[n, 1], 0.0]) - centre)
-                    lo, hi = corners[touching].min(0), corners[touching].max(0)
-                    points[f] = centre + rot @ np.clip(aim, lo, hi)
-            if not capacity.any():
-                continue
-            if capacity.all():
-                span = points[1, :2] - points[0, :2]
-                t = float(np.clip(np.dot(pressure[n] - points[0, :2], span) / max(span @ span, 1e-9), 0, 1))
-                share = np.array([1.0 - t, t]) * capacity
-            else:
-                share = capacity
-            total = np.array([flat[n, 0] * up[n], flat[n, 1] * up[n], up[n]])
-            for f in np.flatnonzero(share > 0):
-                foot_force = share[f] * total
-                mujoco.mj_jac(m, d, jac, None, points[f], self._feet[f])
-                hinge_torque[n] -= jac[:, 6:].T @ foot_force
-                residual_force[n] -= foot_force
-                residual_torque[n] -= np.cross(points[f] - pel[n], foot_force)
+            foot_force = share[:, f, None] * total
+            # The Jacobian as mj_jac builds it from the motion dofs (cdof): each dof's linear
+            # motion plus its rotation carried from the chain root's centre of mass to the point.
+            offset = points[:, f] - legs["origin"][:, f]
+            jac = cdof[..., 3:] + np.cross(cdof[..., :3], offset[:, None])          # (N, hinges, 3)
+            jac[:, ~self._chain[f]] = 0.0
+            # (as F^T J on a (N, 3, hinges) array: the same sums, to the bit, as mj_jac's J^T F)
+            push = (foot_force[:, None] @ np.ascontiguousarray(np.swapaxes(jac, 1, 2)))[:, 0]
+            hinge_torque -= np.where(pushing[:, None], push, 0.0)
+            residual_force -= np.where(pushing[:, None], foot_force, 0.0)
+            residual_torque -= np.where(pushing[:, None], np.cross(points[:, f] - pel, foot_force), 0.0)
         return hinge_torque, residual_force, residual_torque
 
     def __call__(self, tensordict):

@@ -116,3 +116,64 @@ def test_controller_config_errors(fields, message):
 
     with pytest.raises(InputError, match=message):
         ControllerConfig(**fields)
+
+
+def _per_simulation_leg_support(policy, qpos, force):
+    """The leg support's definition, one simulation at a time with ``mujoco.mj_jac``: the
+    reference the batched implementation must match."""
+    import mujoco
+
+    c, m = policy.config, policy.task.humanoid.model
+    d, jac = mujoco.MjData(m), np.zeros((3, m.nv))
+    soles = [m.geom(f"{side}_foot_geom").id for side in ("l", "r")]
+    feet = [m.body(f"{side}_foot").id for side in ("l", "r")]
+    corners = np.array([[x, y, -1] for x in (-1, 1) for y in (-1, 1)], float)
+    hinges, forces = np.zeros((len(qpos), m.nv - 6)), np.zeros((len(qpos), 3))
+    for n, q in enumerate(qpos):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        com = d.subtree_com[policy.task.humanoid.pelvis_id]
+        up = c.leg_support * max(force[n, 2], 0.0)
+        flat = force[n, :2] / max(force[n, 2], 1e-9)
+        flat = flat * min(1.0, c.friction_share / max(np.linalg.norm(flat), 1e-9))
+        pressure = com[:2] - flat * com[2]
+        points, capacity = np.zeros((2, 3)), np.zeros(2)
+        for f, geom in enumerate(soles):
+            rot, centre = d.geom_xmat[geom].reshape(3, 3), d.geom_xpos[geom]
+            local = corners * m.geom_size[geom]
+            touching = (centre + local @ rot.T)[:, 2] < c.contact_height
+            if up > 0 and touching.any():
+                capacity[f] = touching.mean()
+                aim = rot.T @ (np.array([*pressure, 0.0]) - centre)
+                points[f] = centre + rot @ np.clip(aim, local[touching].min(0), local[touching].max(0))
+        if capacity.all():
+            span = points[1, :2] - points[0, :2]
+            t = np.clip(np.dot(pressure - points[0, :2], span) / max(span @ span, 1e-9), 0, 1)
+            capacity = capacity * [1 - t, t]
+        for f in np.flatnonzero(capacity > 0):
+            foot_force = capacity[f] * np.array([flat[0] * up, flat[1] * up, up])
+            mujoco.mj_jac(m, d, jac, None, points[f], feet[f])
+            hinges[n] -= jac[:, 6:].T @ foot_force
+            forces[n] += foot_force
+    return hinges, forces
+
+
+def test_batched_leg_support_matches_the_per_simulation_definition(refs, config, humanoid):
+    """The batched leg support (no loop over simulations) gives each simulation the torques
+    ``-J^T F`` of ``mujoco.mj_jac`` at its feet, on walk, kick and run states in and off contact."""
+    clips = refs
+    env = BatchedImitationEnv(clips, _with_controller(config, leg_support=1.0), 3, seed=3, mode="rollout",
+                              humanoid=humanoid)
+    policy = BaselinePolicy(env.task)
+    rng = np.random.default_rng(0)
+    qpos = np.concatenate([r.qpos[rng.integers(0, len(r), 16)] for r in clips])
+    qpos[:, 2] += rng.uniform(-0.05, 0.01, len(qpos))      # some feet off the floor, some in it
+    force = rng.normal(0, 100, (len(qpos), 3))
+    force[:, 2] = rng.uniform(-200, 800, len(qpos))       # including downward (no support)
+    hinges, residual, _ = policy._through_legs(qpos, force.copy(), np.zeros_like(force))
+    want_hinges, feet_force = _per_simulation_leg_support(policy, qpos, force)
+    supported = np.abs(want_hinges).sum(1) > 0
+    assert supported.sum() >= 12 and (~supported).sum() >= 3
+    np.testing.assert_allclose(hinges, want_hinges, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(residual, force - feet_force, rtol=0, atol=1e-9)
