@@ -777,8 +777,9 @@ stages:
     metrics:
     - artifacts/round_3/diagnosis.json
   oracle:
-    cmd: python stages/oracle.py --profile ${profile} --hidden artifacts/data/train_3d_hidden.zarr --test artifacts/data/test.zarr
-      --model-out artifacts/oracle/estimator.pt --estimate-out artifacts/oracle/test_estimate.zarr --metrics artifacts/oracle/eval.json
+    cmd: python stages/oracle.py --profile ${profile} --hidden artifacts/data/train_3d_hidden.zarr --real-2d artifacts/data/train_2d.zarr
+      --test artifacts/data/test.zarr --model-out artifacts/oracle/estimator.pt --estimate-out artifacts/oracle/test_estimate.zarr
+      --metrics artifacts/oracle/eval.json
     deps:
     - stages/oracle.py
     - stages/common.py
@@ -793,6 +794,7 @@ stages:
     - posetriplet/metrics.py
     - posetriplet/projector
     - artifacts/data/train_3d_hidden.zarr
+    - artifacts/data/train_2d.zarr
     - artifacts/data/test.zarr
     params:
     - profile

@@ -245,9 +245,10 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
 def oracle_stage(processes: int = 1) -> Stage:
     return Stage(
         name="oracle", script="stages/oracle.py", processes=processes,
-        args={"hidden": str(paths.TRAIN_3D_HIDDEN), "test": str(paths.TEST), "model-out": str(paths.ORACLE_MODEL),
-              "estimate-out": str(paths.ORACLE_ESTIMATE), "metrics": str(paths.ORACLE_EVALUATION)},
-        deps=(str(paths.TRAIN_3D_HIDDEN), str(paths.TEST)),
+        args={"hidden": str(paths.TRAIN_3D_HIDDEN), "real-2d": str(paths.TRAIN_2D), "test": str(paths.TEST),
+              "model-out": str(paths.ORACLE_MODEL), "estimate-out": str(paths.ORACLE_ESTIMATE),
+              "metrics": str(paths.ORACLE_EVALUATION)},
+        deps=(str(paths.TRAIN_3D_HIDDEN), str(paths.TRAIN_2D), str(paths.TEST)),
         outs=(str(paths.ORACLE_MODEL), str(paths.ORACLE_ESTIMATE)), metrics=(str(paths.ORACLE_EVALUATION),),
         code=ESTIMATOR_CODE + EVALUATION_CODE + ("posetriplet/projector",))
 

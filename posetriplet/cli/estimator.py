@@ -40,6 +40,8 @@ def register(subparsers) -> None:
     p.add_argument("--test", type=Path, help="test motion: 2D input with camera-frame 3D, or world 3D (e.g. a "
                                              "held-out BVH) seen by one seeded virtual camera per sequence")
     p.add_argument("--exclude", default="", help="source clips to leave out, comma separated")
+    p.add_argument("--real-2d", type=Path, help="a store of the 2D the model will be applied to: sizes the "
+                                                "profile's train.input_jitter 'fit' (without it: no jitter)")
     p.add_argument("--steps", type=int, help="override train.steps")
     p.add_argument("--metrics-out", type=Path, help="metrics JSON (default: next to the checkpoint)")
     p.set_defaults(func=cmd_train_supervised)
@@ -66,12 +68,12 @@ def cmd_train_supervised(args) -> int:
     metrics_out = args.metrics_out or args.out.with_name(args.out.stem + ".metrics.json")
     exclude = tuple(x for x in args.exclude.split(",") if x)
     summary = train_supervised_files(args.mocap, args.out, config, test_path=args.test, exclude=exclude,
-                                     metrics_out=metrics_out)
+                                     metrics_out=metrics_out, real_2d_path=args.real_2d)
     from ..estimator.distributed import ranks_from_environment
 
     if not ranks_from_environment().is_main:
         return 0  # under torchrun rank 0 reports
-    brief = {k: summary[k] for k in ("steps", "wall_seconds", "macs_per_frame")}
+    brief = {k: summary[k] for k in ("steps", "wall_seconds", "macs_per_frame", "input_jitter")}
     if "test" in summary:
         brief["test"] = {k: round(v, 1) for k, v in summary["test"].items() if k != "per_sequence"}
     print(json.dumps(brief))

@@ -87,6 +87,14 @@ class TrainConfig:
     """Maximum gradient norm (0 disables clipping)."""
     flip_probability: float = 0.5
     """Probability that a training window is left/right mirrored (0 disables flip augmentation)."""
+    input_jitter: float | str = 0.0
+    """Gaussian jitter on the labeled windows' 2D, as a fraction of the person's 2D height
+    (:mod:`.augment`); ``"fit"``: sized from the real 2D, so that the labeled 2D is as rough
+    as it (no jitter when a run has no real 2D)."""
+    input_outlier_rate: float = 0.0
+    """Chance per joint and frame that a labeled window's joint is displaced (an outlier)."""
+    input_outlier_size: tuple[float, float] = (0.08, 0.3)
+    """Range of an outlier's displacement, fraction of the person's 2D height."""
     pose_loss: str = "mpjpe"
     """Root-relative pose loss: ``mpjpe`` (VideoPose3D's; the default) or ``mse`` (squared
     error). Measured on the demo oracle after 600 steps (one seed each): P1/P2 95/79 mm
@@ -125,4 +133,17 @@ class TrainConfig:
     default: on the shared 2-core machine it trained the width-256 model 14x faster than two
     (6,100 vs 420 frames/s, see :mod:`posetriplet.estimator.threads`)."""
     seed: int = 0
-    """Seed of the weight init, window draws, cameras, flips and dropout."""
+    """Seed of the weight init, window draws, cameras, flips, input noise and dropout."""
+
+    def __post_init__(self):
+        from ..errors import InputError
+
+        jitter = self.input_jitter
+        if isinstance(jitter, bool) or not (jitter == "fit" or (isinstance(jitter, (int, float)) and jitter >= 0)):
+            raise InputError("train.input_jitter", f"must be a number >= 0 or 'fit', got {jitter!r}")
+        if not 0 <= self.input_outlier_rate <= 1:
+            raise InputError("train.input_outlier_rate", f"must be in [0, 1], got {self.input_outlier_rate!r}")
+        lo, hi = self.input_outlier_size
+        if not 0 <= lo <= hi:
+            raise InputError("train.input_outlier_size", f"must be (low, high) with 0 <= low <= high, got "
+                                                         f"{self.input_outlier_size!r}")

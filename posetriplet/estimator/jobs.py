@@ -22,6 +22,7 @@ from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
 from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
+from .augment import resolve_input_jitter
 from .checkpoint import load_checkpoint, save_checkpoint
 from .data import UnlabeledWindowSampler, WindowSampler, ray_slopes
 from .distributed import barrier, ranks_from_environment
@@ -61,8 +62,10 @@ def _settings(config: Config) -> dict:
 # --- training -----------------------------------------------------------------------------
 
 def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None = None, device=None,
-                     progress: bool = True, source=None) -> tuple[TrainResult, dict]:
-    """Train the estimator on world-frame 3D ``motion`` with a fresh heuristic camera per window."""
+                     progress: bool = True, source=None, real_2d: MotionSet | None = None
+                     ) -> tuple[TrainResult, dict]:
+    """Train the estimator on world-frame 3D ``motion`` with a fresh heuristic camera per window.
+    ``real_2d`` (2D only) sizes ``train.input_jitter = "fit"``; nothing else of it is used."""
     from ..projector.heuristic import ProjectedWindowSampler
 
     if "joints_3d" not in motion.frames:
@@ -75,8 +78,10 @@ def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None =
                                                   bone_global=pc.bone_global, bone_per_bone=pc.bone_per_bone)
 
     model = build_model(est, sampler([tc.seed, 1]), tc.seed, device)
+    tc, jitter = _resolve_jitter(tc, sampler, real_2d, rf)
     result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress)
-    return result, _summary(result, model, test, "test")
+    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter,
+                    "input_jitter_fitted": jitter is not None}
 
 
 def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None, init=None, device=None,
@@ -112,8 +117,17 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
     real = None
     if unlabeled is not None and tc.unlabeled_batch_size > 0:
         real = UnlabeledWindowSampler.from_motion(unlabeled, est.receptive_field, seed=[tc.seed, 4])
+    tc, jitter = _resolve_jitter(tc, sampler, unlabeled, est.receptive_field)
     result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress, unlabeled=real)
-    return result, _summary(result, model, test, "test")
+    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter,
+                    "input_jitter_fitted": jitter is not None}
+
+
+def _resolve_jitter(tc, sampler, real_2d: MotionSet | None, receptive_field: int):
+    """``train.input_jitter = "fit"`` sized on windows of the labeled sampler and of the real 2D."""
+    real = None if real_2d is None else UnlabeledWindowSampler.from_motion(real_2d, receptive_field,
+                                                                            seed=[tc.seed, 7])
+    return resolve_input_jitter(tc, sampler([tc.seed, 6]), real)
 
 
 def read_unlabeled(path: str | Path) -> MotionSet:
@@ -190,12 +204,14 @@ def _test_views(test: MotionSet, config: Config, source) -> MotionSet:
 
 
 def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Config, *, test_path=None,
-                           exclude: tuple[str, ...] = (), metrics_out=None, progress: bool = True) -> dict:
+                           exclude: tuple[str, ...] = (), metrics_out=None, progress: bool = True,
+                           real_2d_path=None) -> dict:
     """The oracle from files: 3D mocap (any file :func:`~posetriplet.formats.load_motion`
     reads: store, keypoint npz with ``poses_3d``, demo npz, BVH, AMC, a mocap folder) minus the
     ``exclude``\\ d source clips -> checkpoint (+ metrics JSON). ``test_path`` is 2D input
     with camera-frame 3D, or world 3D motion, which one seeded virtual camera per sequence
-    turns into such pairs."""
+    turns into such pairs. ``real_2d_path``: 2D keypoints (only their 2D is read) that size
+    ``train.input_jitter = "fit"``."""
     motion = load_motion(mocap_path)
     if exclude:
         unknown = set(exclude) - set(motion.sources)
@@ -206,9 +222,11 @@ def train_supervised_files(mocap_path: str | Path, out: str | Path, config: Conf
             raise InputError(mocap_path, "every clip is excluded")
     test = _test_views(load_motion(test_path), config, test_path) if test_path is not None else None
     start = time.perf_counter()
-    result, summary = train_supervised(motion, config, test, progress=progress, source=mocap_path)
+    real_2d = read_unlabeled(real_2d_path) if real_2d_path is not None else None
+    result, summary = train_supervised(motion, config, test, progress=progress, source=mocap_path, real_2d=real_2d)
     summary["wall_seconds"] = time.perf_counter() - start
-    inputs = {"mocap": mocap_path, **({"test": test_path} if test_path is not None else {})}
+    inputs = {"mocap": mocap_path, **({"test": test_path} if test_path is not None else {}),
+              **({"real_2d": real_2d_path} if real_2d_path is not None else {})}
     ranks = ranks_from_environment()
     if ranks.is_main:
         summary["processes"] = ranks.world_size

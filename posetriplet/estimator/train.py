@@ -4,7 +4,8 @@ The loop follows VideoPose3D's recipe on a step budget: Adam (AMSGrad), the lear
 rate decayed exponentially (``lr * lr_decay ** (step / decay_every)``), batch-norm
 momentum decayed from 0.1 to 0.001 over the run, gradient-norm clipping, and
 left/right flip augmentation (each window mirrored with probability ``flip_probability``,
-inputs and targets together).
+inputs and targets together), and detector-like noise on the labeled windows' 2D
+(``input_jitter``, ``input_outlier_rate``; :mod:`.augment`).
 
 Losses (camera frame, metres):
 
@@ -31,6 +32,7 @@ from tqdm import tqdm
 
 from .. import metrics, skeleton
 from .data import PERM, flip_keypoints, flip_points
+from .augment import InputNoise
 from .config import EstimatorConfig, TrainConfig
 from .distributed import WindowForward, any_across, init_process_group, local_device, mean_across, wrap
 from .model import TemporalModel
@@ -128,6 +130,11 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     torch.manual_seed(config.seed)
     model.seed_dropout([config.seed, 3, ranks.rank] if ranks.distributed else [config.seed, 3])
     flip_rng = np.random.default_rng(config.seed + 1)
+    if config.input_jitter == "fit":
+        raise ValueError("train.input_jitter 'fit' must be resolved against the real 2D before training "
+                         "(posetriplet.estimator.augment.resolve_input_jitter)")
+    noise = InputNoise(config.input_jitter, config.input_outlier_rate, config.input_outlier_size,
+                       [config.seed, 5])
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, amsgrad=True)
     forward = wrap(WindowForward(model), ranks)
     if not ranks.is_main:
@@ -163,6 +170,7 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
 
         # Every rank draws the global batch (same seeds) and keeps its slice of it.
         slopes, points = sampler.sample(config.batch_size)
+        slopes = noise(slopes)
         flip = flip_rng.random(len(slopes)) < config.flip_probability
         slopes, points, flip = slopes[labeled_slice], points[labeled_slice], flip[labeled_slice]
         if flip.any():
