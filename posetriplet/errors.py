@@ -17,3 +17,7 @@ class InputError(ValueError):
         self.source = None if source is None else str(source)
         self.problem = problem
         super().__init__(f"{self.source}: {problem}" if self.source else problem)
+
+    def __reduce__(self):
+        # Raised in a worker process (a process pool, a collector), it must survive pickling.
+        return type(self), (self.source, self.problem)
