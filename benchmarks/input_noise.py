@@ -3,7 +3,7 @@ on a finished demo run's stores.
 
     python benchmarks/input_noise.py [--artifacts artifacts] [--processes 2]
 
-For each variant — no noise; fitted jitter; fitted jitter + 1% outliers (the default profile) —
+For each variant — no noise (the default profile); fitted jitter; fitted jitter + 1% outliers —
 it retrains the run's round-0 estimator (``train_r0``: round 0's pairs, from scratch) and its
 round-1 estimator (``train_r1``: rounds 0 and 1's pairs, warm-started from the *run's* P0, so
 each row changes one thing), with the real 2D's self-supervised terms as in the pipeline. Each

@@ -31,13 +31,12 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # The novel-view realism term (weight 0.1): round-0 P1 / P2 100.5 / 81.6 -> 96.5 / 71.8 mm
 # (0.3: 105.4 / 77.9).
 # Every round's pair store drawn equally often (round 1: P1 / P2 92.2 / 69.1 -> 90.9 / 67.9 mm).
-# Detector-like noise on the pairs' 2D (estimator/augment.py): Gaussian jitter sized so that the
-# pairs' 2D is as rough as the real 2D (median squared second difference), plus 1% outlier
-# joints. Measured (jitter fixed at 0.0073, the fit gives 0.0074) on the round-0 and round-1 stores of a
-# demo run, against the unlabeled clips' hidden 3D
-# (not the test split): P1 / P2 100.3 / 71.8 -> 97.1 / 70.1 mm; round 0 116.7 / 84.9 -> 115.7 / 83.5.
+# Detector-like noise on the pairs' 2D (train.input_jitter: fit, input_outlier_rate: 0.01;
+# estimator/augment.py) is off: in a fresh-clone run with it on, test P1 was the same in rounds
+# 0, 2 and 3 and 9 mm worse in round 1; retraining round 1 alone with it gave -1.6 mm on one
+# run's stores and +2.3 on another's (docs/coevolution.md, benchmarks/input_noise.py).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
-        novel_view_weight: 0.1, balance_stores: true, input_jitter: fit, input_outlier_rate: 0.01}
+        novel_view_weight: 0.1, balance_stores: true}
 project: {cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
 # Hallucinator: a 2-layer width-96 transformer predicting a residual over Hermite
 # interpolation (docs/hallucinator.md); 48 new 4-second sequences per round (re-imitation keeps

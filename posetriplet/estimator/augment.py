@@ -86,11 +86,10 @@ class InputNoise:
         if self.jitter > 0:
             out += self.rng.standard_normal(out.shape, dtype=np.float32) * (self.jitter * scale)
         if self.outlier_rate > 0:
-            hit = self.rng.random(out.shape[:3]) < self.outlier_rate
-            angle = self.rng.uniform(0, 2 * np.pi, out.shape[:3])
-            size = self.rng.uniform(*self.outlier_size, out.shape[:3])
-            step = np.stack([np.cos(angle), np.sin(angle)], -1) * (size * hit)[..., None]
-            out += step.astype(np.float32) * scale
+            b, f, j = np.nonzero(self.rng.random(out.shape[:3], dtype=np.float32) < self.outlier_rate)
+            angle = self.rng.uniform(0, 2 * np.pi, len(b))
+            size = self.rng.uniform(*self.outlier_size, len(b)) * scale[b, 0, 0, 0]
+            out[b, f, j] += (np.stack([np.cos(angle), np.sin(angle)], -1) * size[:, None]).astype(np.float32)
         return out
 
 
