@@ -89,3 +89,29 @@ def test_estimate_keypoints_of_joints_behind_the_camera(run, tmp_path, oracle):
     assert (f"error: {tmp_path / 'raw.zarr'}: sequence 'a': keypoints far outside the image or behind the camera in "
             "3 frame(s) from frame 8 to 10 (first: r_wrist, 8.73e+03 focal lengths off the optical axis") in err
     assert "joints_3d_camera" not in err
+
+
+def test_train_supervised_sizes_the_input_jitter_on_real_2d(run, tmp_path):
+    """``--real-2d`` is what a profile's ``train.input_jitter: fit`` is sized on: noisy 2D
+    gives jitter; without it there is none."""
+    from posetriplet.store import MotionSet, make_provenance, write_store
+
+    rng = np.random.default_rng(0)
+    frames = 90
+    t = np.arange(frames) / 30.0
+    body = rng.uniform(-80, 80, (1, 17, 2)) + np.array([500.0, 500.0])
+    pixels = body + 10 * np.sin(2 * np.pi * t)[:, None, None] + rng.normal(0, 4.0, (frames, 17, 2))
+    real = MotionSet(["a"], np.array([frames]), {"joints_2d": pixels.astype(np.float32),
+                                                 "confidence": np.ones((frames, 17), np.float32)},
+                     {"camera_intrinsics": np.array([[1000.0, 1000.0, 500.0, 500.0]])}, ["a"], 30.0)
+    store = tmp_path / "real_2d.zarr"
+    write_store(store, real, make_provenance("test", {}, {}))
+    profile = tmp_path / "fit.yaml"
+    profile.write_text("base: smoke\ntrain: {input_jitter: fit}\n")
+    jitters = []
+    for extra in (["--real-2d", store], []):
+        out = tmp_path / f"o{len(extra)}.pt"
+        code, stdout, err = run("train-supervised", "--mocap", DEMO_PATH, "--out", out, "--profile", profile, *extra)
+        assert code == 0, err
+        jitters.append(json.loads(out.with_name(out.stem + ".metrics.json").read_text())["input_jitter"])
+    assert jitters[0] > 0.003 and jitters[1] == 0.0
