@@ -51,11 +51,12 @@ def fit_input_jitter(labeled_windows: np.ndarray, real_windows: np.ndarray, seed
     rough): bisection over one fixed draw of the noise."""
     target = median_second_difference(real_windows)
     labeled = labeled_windows.astype(np.float64)
-    if median_second_difference(labeled) >= target:
+    smooth = median_second_difference(labeled)
+    if smooth >= target:
         return 0.0
     draw = np.random.default_rng(seed).standard_normal(labeled.shape) * person_heights(labeled)[:, None, None, None]
     # The first guess treats the medians as additive; the bracket is twice it.
-    guess = math.sqrt(max(target - median_second_difference(labeled), 0.0) / _JITTER_TO_MEDIAN)
+    guess = math.sqrt((target - smooth) / _JITTER_TO_MEDIAN)
     lo, hi = 0.0, 2.0 * guess
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
@@ -94,15 +95,10 @@ class InputNoise:
 
 
 def resolve_input_jitter(config, labeled_sampler, real_sampler, windows: int = 4096):
-    """``config`` (a :class:`~.config.TrainConfig`) with ``input_jitter = "fit"`` replaced by
-    the jitter fitted on ``windows`` windows of each sampler (0 without a real sampler), and
-    the jitter used (``None`` when nothing was fitted)."""
+    """``config`` (a :class:`~.config.TrainConfig`, ``input_jitter = "fit"``) with the jitter
+    fitted on ``windows`` windows of each sampler (0 without a real sampler)."""
     import dataclasses
 
-    if config.input_jitter != "fit":
-        return config, None
-    if real_sampler is None:
-        return dataclasses.replace(config, input_jitter=0.0), 0.0
-    jitter = fit_input_jitter(labeled_sampler.sample(windows)[0], real_sampler.sample(windows)[0],
-                              seed=[config.seed, 8])
-    return dataclasses.replace(config, input_jitter=jitter), jitter
+    jitter = 0.0 if real_sampler is None else \
+        fit_input_jitter(labeled_sampler.sample(windows)[0], real_sampler.sample(windows)[0], seed=[config.seed, 8])
+    return dataclasses.replace(config, input_jitter=jitter)

@@ -78,10 +78,9 @@ def train_supervised(motion: MotionSet, config: Config, test: MotionSet | None =
                                                   bone_global=pc.bone_global, bone_per_bone=pc.bone_per_bone)
 
     model = build_model(est, sampler([tc.seed, 1]), tc.seed, device)
-    tc, jitter = _resolve_jitter(tc, sampler, real_2d, rf)
+    tc = _resolve_jitter(tc, sampler, real_2d, rf)
     result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress)
-    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter,
-                    "input_jitter_fitted": jitter is not None}
+    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter}
 
 
 def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None, init=None, device=None,
@@ -117,14 +116,16 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
     real = None
     if unlabeled is not None and tc.unlabeled_batch_size > 0:
         real = UnlabeledWindowSampler.from_motion(unlabeled, est.receptive_field, seed=[tc.seed, 4])
-    tc, jitter = _resolve_jitter(tc, sampler, unlabeled, est.receptive_field)
+    tc = _resolve_jitter(tc, sampler, unlabeled, est.receptive_field)
     result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress, unlabeled=real)
-    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter,
-                    "input_jitter_fitted": jitter is not None}
+    return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter}
 
 
 def _resolve_jitter(tc, sampler, real_2d: MotionSet | None, receptive_field: int):
-    """``train.input_jitter = "fit"`` sized on windows of the labeled sampler and of the real 2D."""
+    """``tc`` with ``input_jitter = "fit"`` sized on windows of the labeled sampler and of the
+    real 2D (its own samplers, so the training draws do not depend on it); as is otherwise."""
+    if tc.input_jitter != "fit":
+        return tc
     real = None if real_2d is None else UnlabeledWindowSampler.from_motion(real_2d, receptive_field,
                                                                             seed=[tc.seed, 7])
     return resolve_input_jitter(tc, sampler([tc.seed, 6]), real)
