@@ -30,8 +30,12 @@ class HumanoidConfig:
     """Servo damping as a fraction of its stiffness: ``kv = damping_ratio * kp`` (seconds)."""
     torque_limit: float = 1.5
     """Servo torque saturates at ``torque_limit * kp`` (i.e. at this many radians of error)."""
-    armature: float = 0.02
-    """Rotor inertia added to every hinge (kg m^2); regularises light distal joints."""
+    armature: float = 0.1
+    """Rotor inertia added to every hinge (kg m^2). It damps what the 30 Hz hold of the PD
+    targets excites in the light distal joints: on held-out clean mocap the controller's
+    jitter is 1.23x the reference's at 0.02 and 1.05x at 0.1 (P1 45.5 -> 43.4 mm). More (0.2-0.3:
+    1.00-0.96x) slowed what PPO adds to the controller on a small budget (docs/imitator.md,
+    "Joint armature and clean-motion jitter")."""
     ankle_height: float = 0.055
     """Height of the ankle joint above the sole (m); the foot box spans it."""
     foot_length: float = 0.24

@@ -76,8 +76,8 @@ def test_legs_carry_the_body_instead_of_the_root_on_walk(refs, config, humanoid)
     legs = _with_controller(config, leg_support=1.0)
     env = BatchedImitationEnv(walk, legs, 1, seed=0, mode="rollout", humanoid=humanoid)
     err, terminations, force = track(env, BaselinePolicy(env.task), steps)
-    # Measured: 0.13 body weights through the root (0.95 when the root carries the body),
-    # world error 35 mm (18 mm), no termination.
+    # Measured: 0.16 body weights through the root (0.94 when the root carries the body),
+    # world error 34 mm (17 mm), no termination (armature 0.1; at 0.02: 0.13 bw, 35 mm).
     assert force < 0.25 and terminations == 0 and err < 0.06
     env = BatchedImitationEnv(walk, config, 1, seed=0, mode="rollout", humanoid=humanoid)
     _, _, carried = track(env, BaselinePolicy(env.task), steps)
