@@ -359,12 +359,17 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     bar = tqdm(total=batches * frames_per_batch, unit="frame", disable=not progress, desc="ppo",
                dynamic_ncols=True, mininterval=1.0)
     last, clock = time.perf_counter(), _timer_totals()
+    # Only the in-process collector is idle during the update (remote workers may be stepping).
+    collection_threads = torch.get_num_threads()
+    update_threads = config.update_threads if config.update_threads > 0 and not remote else 0
     try:
         for index, batch in enumerate(collector):
             collect_seconds = time.perf_counter() - last
             warmup = index < config.optim.critic_warmup_batches
             optimizer.param_groups[0]["lr"] = 0.0 if warmup else config.optim.actor_lr
             batch = flatten_workers(batch).to(device)
+            if update_threads:
+                torch.set_num_threads(update_threads)
             with timeit(_TIMERS["advantage"]), torch.no_grad():
                 gae(batch)
 
@@ -401,6 +406,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                     model.update_normalization(flat["observation"])
                 if remote:  # weights and normaliser statistics (buffers of the actor) to the workers
                     collector.update_policy_weights_()
+            if update_threads:
+                torch.set_num_threads(collection_threads)
             now = _timer_totals()
             spent = {k: now[k] - clock[k] for k in now}
             clock = now

@@ -200,6 +200,10 @@ class PPOConfig:
     """Threads torch may use while training (0: torch's default). One is fastest on a small
     shared CPU: the simulator steps on its own thread pool, and torch's threads spin-wait
     against it (measured 40x slower per policy call with 2 threads on a loaded 2-core machine)."""
+    update_threads: int = 0
+    """Threads torch may use for the advantage and the gradient steps, when no simulator runs
+    meanwhile (the ``direct`` collector backend; 0: ``torch_threads``); collection goes back to
+    ``torch_threads``."""
 
 
 @dataclass(frozen=True)

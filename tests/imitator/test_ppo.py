@@ -213,3 +213,34 @@ def test_cloning_on_warm_start_only_when_asked(trained, tmp_path):
     asked = dataclasses.replace(frozen(CONFIG, 512), pretrain=dataclasses.replace(pretrain, on_warm_start=True))
     cloned = train_ppo(make_env, asked, seed=0, init=path, progress=False, controller=lambda env: steer_to_target)
     assert cloned.pretrain is not None and cloned.pretrain["frames"] >= 1024
+
+
+def test_update_threads_apply_to_the_update_only(monkeypatch):
+    import posetriplet.imitator.ppo as ppo_module
+
+    seen = {"collection": set(), "update": set()}
+    step = PointMassEnv._step
+
+    def counting_step(self, td):
+        seen["collection"].add(torch.get_num_threads())
+        return step(self, td)
+
+    build = ppo_module._loss_module
+
+    def counting_loss_module(model, loss):
+        ppo, gae = build(model, loss)
+        forward = ppo.forward
+
+        def counted(td):
+            seen["update"].add(torch.get_num_threads())
+            return forward(td)
+        ppo.forward = counted
+        return ppo, gae
+
+    monkeypatch.setattr(PointMassEnv, "_step", counting_step)
+    monkeypatch.setattr(ppo_module, "_loss_module", counting_loss_module)
+    before = torch.get_num_threads()
+    config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=1536), torch_threads=1, update_threads=2)
+    train_ppo(make_env, config, seed=0, progress=False)
+    assert seen == {"collection": {1}, "update": {2}}
+    assert torch.get_num_threads() == before
