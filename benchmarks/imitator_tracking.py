@@ -11,9 +11,13 @@ comes with its subject) is split by clip: ``--held-out`` clips are never trained
    (behaviour cloning of that controller first, when the profile's ``ppo.pretrain.frames`` is set;
    the cloning counts against the time budget), then plays every clip once, deterministically;
 3. with ``--noisy-minutes`` > 0, a noisy copy of the clips (isotropic Gaussian, ``--noise`` metres
-   per axis, per joint and frame, seeded) is imitated the way the loop imitates estimated motion:
+   per axis, per joint and frame, seeded; ``--noise-smoothing`` frames of Gaussian smoothing in
+   time, as the loop smooths its estimates) is imitated the way the loop imitates estimated motion:
    the policy is warm-started from step 2 and fine-tuned on the noisy training clips, then plays
-   the noisy clips; the controller plays them too.
+   the noisy clips; the controller plays them too. Tracking a noisy reference is not the point of
+   imitating it: the clean clip behind it is. So the noisy rows also give ``truth_mpjpe_mm`` and
+   ``truth_p1_mm``, the imitated motion's error against the clean reference (every stored frame,
+   fail-safe copies included), beside ``input_truth_p1_mm``, the noisy reference's own.
 
 Reported for ``learned`` and ``baseline``, on the held-out clips (``held_out``) and on the training
 clips (``trained_on``), clean (and noisy): ``tracking_mpjpe_mm`` (mean distance of the simulated world
@@ -31,6 +35,7 @@ Variants (the force trade-off): ``--override`` merges a JSON object into the pro
     python benchmarks/imitator_tracking.py [--minutes 20] [--noisy-minutes 0] [--profile default]
         [--held-out walker_turn_right1 punch ...] [--gravity-fraction 0.9] [--override JSON] [--out DIR]
         [--policy CKPT]   (evaluate a trained checkpoint instead of training)
+        [--noisy-policy CKPT]   (evaluate this checkpoint on the noisy clips instead of fine-tuning)
 
 Prints one JSON object as the last line.
 """
@@ -58,6 +63,7 @@ from posetriplet.imitator.baseline import BaselinePolicy  # noqa: E402
 from posetriplet.imitator.batched_env import BatchedImitationEnv  # noqa: E402
 from posetriplet.imitator.ppo import train_ppo  # noqa: E402
 from posetriplet.imitator.rollout import count_falls, policy_of, rollout_references  # noqa: E402
+from posetriplet.metrics import per_joint_error, root_relative  # noqa: E402
 from posetriplet.store import MotionSet  # noqa: E402
 
 #: Clips never trained on: walking turns, an upper-body motion, running, dancing.
@@ -86,10 +92,29 @@ def measure(rollout, falls) -> dict:
     }
 
 
-def noisy_copy(motion: MotionSet, sigma: float, seed: int) -> MotionSet:
+def against_truth(names, sequences, truth: dict) -> dict:
+    """World and root-relative (P1) error of each sequence's joints against ``truth[name]``,
+    frame-weighted, in mm."""
+    world, relative, count = 0.0, 0.0, 0
+    for name, joints in zip(names, sequences):
+        joints = np.asarray(joints, dtype=np.float64)
+        target = np.asarray(truth[name], dtype=np.float64)[:len(joints)]
+        world += float(per_joint_error(joints, target).sum())
+        relative += float(per_joint_error(root_relative(joints), root_relative(target)).sum())
+        count += joints.shape[0] * joints.shape[1]
+    return {"truth_mpjpe_mm": 1000 * world / count, "truth_p1_mm": 1000 * relative / count}
+
+
+def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.0) -> MotionSet:
+    from scipy.ndimage import gaussian_filter1d
+
     rng = np.random.default_rng(seed)
     joints = motion.frames["joints_3d"].astype(np.float64)
     noisy = joints + rng.normal(0.0, sigma, joints.shape)
+    if smoothing > 0:  # per sequence, as the estimator smooths its estimates
+        edges = np.cumsum([0, *motion.lengths])
+        noisy = np.concatenate([gaussian_filter1d(noisy[a:b], smoothing, axis=0, mode="nearest")
+                                for a, b in zip(edges[:-1], edges[1:])])
     return MotionSet(motion.names, motion.lengths, {"joints_3d": noisy.astype(np.float32)},
                      {"fps": motion.sequence_fps()}, fps=motion.fps)
 
@@ -101,6 +126,9 @@ def main():
     parser.add_argument("--minutes", type=float, default=20.0, help="wall-clock training budget")
     parser.add_argument("--noisy-minutes", type=float, default=0.0, help="fine-tuning budget on the noisy clips")
     parser.add_argument("--noise", type=float, default=0.02, help="jitter std per axis (m)")
+    parser.add_argument("--noise-smoothing", type=float, default=0.0,
+                        help="Gaussian smoothing in time of the noisy clips, in frames (the loop smooths "
+                             "its estimates by estimator.smoothing, 1 frame, before imitating them)")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
     parser.add_argument("--gravity-fraction", type=float, default=None,
                         help="gravity feed-forward of the controller compared with (default: the "
@@ -108,6 +136,8 @@ def main():
     parser.add_argument("--override", default="{}", help="JSON merged into the profile")
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--policy", default=None, help="evaluate this checkpoint instead of training one")
+    parser.add_argument("--noisy-policy", default=None,
+                        help="evaluate this checkpoint on the noisy clips instead of fine-tuning one")
     parser.add_argument("--out", default="artifacts/benchmarks/imitator_tracking")
     args = parser.parse_args()
     out_dir = Path(args.out)
@@ -128,8 +158,8 @@ def main():
     sets = {"held_out": demo.select(held), "trained_on": demo.select(train)}
     clean = {k: references_from_motion_set(m, humanoid, sim.env.control_fps, source=k) for k, m in sets.items()}
     noisy = {}
-    if args.noisy_minutes > 0:
-        noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0), humanoid, sim.env.control_fps,
+    if args.noisy_minutes > 0 or args.noisy_policy:
+        noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0, smoothing=args.noise_smoothing), humanoid, sim.env.control_fps,
                                                source=f"noisy {k}") for k, m in sets.items()}
     envs = config.imitate.rollout_envs
     controller_config = sim.controller if args.gravity_fraction is None else \
@@ -144,14 +174,22 @@ def main():
             return lambda td: torch.zeros(td.shape[0], env.action_size)
         return controller(env)
 
-    def play(refs, policy=None, make_policy=None):
+    truth = {k: {r.name: r.joints for r in refs} for k, refs in clean.items()}
+
+    def play(refs, policy=None, make_policy=None, split=None):
         kw = dict(humanoid=humanoid, num_envs=envs, progress=False, make_policy=make_policy)
-        return measure(rollout_references(policy, refs, sim, **kw), count_falls(policy, refs, sim, **kw))
+        rollout = rollout_references(policy, refs, sim, **kw)
+        measured = measure(rollout, count_falls(policy, refs, sim, **kw))
+        if split is not None:  # a noisy reference: also against the clean clip behind it
+            measured.update(against_truth(rollout.motion.names, rollout.motion.split("joints_3d"), truth[split]))
+            measured["input_truth_p1_mm"] = against_truth([r.name for r in refs], [r.joints for r in refs],
+                                                          truth[split])["truth_p1_mm"]
+        return measured
 
     t = time.perf_counter()
     result = {"baseline": {k: {"clean": play(r, make_policy=baseline)} for k, r in clean.items()}}
     for k, r in noisy.items():
-        result["baseline"][k]["noisy"] = play(r, make_policy=baseline)
+        result["baseline"][k]["noisy"] = play(r, make_policy=baseline, split=k)
     result["baseline"]["seconds"] = time.perf_counter() - t
 
     def env_on(refs):
@@ -178,15 +216,21 @@ def main():
     result["learned"] = {k: {"clean": play(r, policy)} for k, r in clean.items()}
     finetune = None
     if noisy:
-        noisy_config = dataclasses.replace(config.ppo, budget=dataclasses.replace(
-            config.ppo.budget, max_minutes=args.noisy_minutes))
-        finetune = train_ppo(env_on(noisy["trained_on"]), noisy_config, seed=seed + 1,
-                             init=args.policy or out_dir / "policy.pt",
-                             checkpoint_path=out_dir / "policy_noisy.pt", run_config=to_dict(config), log=log,
-                             progress=False)
-        tuned = policy_of(finetune.model.eval())
+        if args.noisy_policy:
+            from posetriplet.imitator.checkpoint import load_checkpoint
+
+            tuned_model = load_checkpoint(args.noisy_policy).model
+        else:
+            noisy_config = dataclasses.replace(config.ppo, budget=dataclasses.replace(
+                config.ppo.budget, max_minutes=args.noisy_minutes))
+            finetune = train_ppo(env_on(noisy["trained_on"]), noisy_config, seed=seed + 1,
+                                 init=args.policy or out_dir / "policy.pt",
+                                 checkpoint_path=out_dir / "policy_noisy.pt", run_config=to_dict(config), log=log,
+                                 progress=False)
+            tuned_model = finetune.model
+        tuned = policy_of(tuned_model.eval())
         for k, r in noisy.items():
-            result["learned"][k]["noisy"] = play(r, tuned)
+            result["learned"][k]["noisy"] = play(r, tuned, split=k)
 
     history = training.history
     result.update({
@@ -206,7 +250,7 @@ def main():
     })
     if finetune is not None:
         result["noisy_finetune"] = {"ppo_frames": finetune.frames, "seconds": finetune.timing["total"],
-                                    "noise_m": args.noise}
+                                    "noise_m": args.noise, "noise_smoothing_frames": args.noise_smoothing}
     for name in ("baseline", "learned"):
         for split in ("held_out", "trained_on"):
             s = result[name][split]["clean"]
