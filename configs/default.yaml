@@ -19,8 +19,9 @@ imitator:
   # 1/150 s physics x 5 substeps = 30 Hz control (measured stable, benchmarks/imitator_baseline.py).
   # The policy corrects the no-learning controller (residual policy learning), whose legs carry
   # the body; the residual root force is capped at 0.5 body weights per axis. On 5 demo clips
-  # never trained on (benchmarks/imitator_tracking.py, 4 min): P1 36.8 mm, no termination,
-  # 0.23 body weights (cloned policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
+  # never trained on (benchmarks/imitator_tracking.py, 4 min, the humanoid's joint armature
+  # 0.1): P1 37.8 mm, no termination, 0.23 body weights, jitter 1.06x the mocap's (cloned
+  # policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
   env: {num_threads: 2, max_episode_steps: 300, base_controller: true, root_force_scale: 0.5}
   controller: {leg_support: 1.0}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
