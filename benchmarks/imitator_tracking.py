@@ -27,7 +27,8 @@ and ``terminations`` (fail-safe resets of the profile's termination rule), ``fal
 ``zero_fall_share`` (the paper's fall rule, :func:`posetriplet.imitator.rollout.count_falls`),
 ``residual_force_bw`` (mean residual root force norm / body weight), ``residual_torque_bw_m``
 (mean residual root torque norm / body weight, in metres), ``fail_safe_share``,
-``jitter_ratio`` and ``foot_skating_ratio`` (imitated / reference). Frame-weighted means.
+``jitter_ratio`` and ``foot_skating_ratio`` (imitated / reference), ``ground_penetration_mm`` and
+``floating_share`` beside the reference's own. Frame-weighted means.
 
 Variants (the force trade-off): ``--override`` merges a JSON object into the profile, e.g.
 ``'{"imitator": {"env": {"root_force_scale": 0.5}, "reward": {"weights": {"residual_force": 0.3}}}}'``.
@@ -85,6 +86,10 @@ def measure(rollout, falls) -> dict:
         "residual_torque_bw_m": s["residual_torque_body_weight_metres"], "fail_safe_share": s["fail_safe_share"],
         "jitter_ratio": ratio(s["jitter"], s["reference_jitter"]),
         "foot_skating_ratio": ratio(s["foot_skating"], s["reference_foot_skating"]),
+        # the reference's own can be 0 (mocap rarely dips under the floor): both, not a ratio
+        "ground_penetration_mm": 1000 * s["ground_penetration"],
+        "reference_ground_penetration_mm": 1000 * s["reference_ground_penetration"],
+        "floating_share": s["floating"], "reference_floating_share": s["reference_floating"],
         "diverged": s["diverged"], "per_clip": {r["name"]: {"terminations": r["terminations"],
                                                              "mpjpe_mm": round(1000 * r["tracking_mpjpe"], 1),
                                                              "force_bw": round(r["residual_force_body_weights"], 3)}
