@@ -203,7 +203,8 @@ class PPOConfig:
     update_threads: int = 0
     """Threads torch may use for the advantage and the gradient steps, when no simulator runs
     meanwhile (the ``direct`` collector backend; 0: ``torch_threads``); collection goes back to
-    ``torch_threads``."""
+    ``torch_threads``. 2 made PPO 1.22-1.24x faster on an idle 2-core machine and the update 26x
+    slower beside another busy process (docs/imitator.md, "PPO throughput"): for idle machines."""
 
 
 @dataclass(frozen=True)
