@@ -46,6 +46,7 @@ def main():
     parser.add_argument("--humanoid", default="{}", help="JSON of further imitator.humanoid (HumanoidConfig) fields, "
                                                           "e.g. '{\"damping_ratio\": 0.2}'")
     args = parser.parse_args()
+    humanoid_fields = json.loads(args.humanoid)
     torch.set_num_threads(1)
     data = np.load(args.data)
     every = {str(c): (data[c].astype(np.float64), float(f)) for c, f in zip(data["clip_names"], data["fps"])}
@@ -56,7 +57,7 @@ def main():
         base = ImitatorConfig()
         config = dataclasses.replace(base, env=dataclasses.replace(base.env, root_force_scale=cap),
                                      humanoid=dataclasses.replace(base.humanoid, kp_scale=kp,
-                                                                  **json.loads(args.humanoid)))
+                                                                  **humanoid_fields))
         humanoid = Humanoid.from_motion([j for j, _ in every.values()], config.humanoid)
         refs = [reference_from_joints(*every[c], humanoid, base.env.control_fps, c) for c in names]
         weight = humanoid.total_mass * humanoid.gravity
@@ -69,7 +70,7 @@ def main():
         s = rolled.summary
         force = rolled.motion.frames["residual_wrench"][:, :3] / weight
         torque = rolled.motion.frames["residual_wrench"][:, 3:] / weight
-        run = {"leg_support": legs, "kp_scale": kp, "humanoid": json.loads(args.humanoid), "cap_bw": cap, "gravity_fraction": fraction,
+        run = {"leg_support": legs, "kp_scale": kp, "humanoid": humanoid_fields, "cap_bw": cap, "gravity_fraction": fraction,
                "tracking_mpjpe_mm": 1000 * s["tracking_mpjpe"],
                "tracking_p1_root_relative_mm": 1000 * s["tracking_mpjpe_root_relative"],
                "zero_termination_share": s["zero_termination_share"],

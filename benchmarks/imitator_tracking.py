@@ -117,9 +117,8 @@ def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.
     joints = motion.frames["joints_3d"].astype(np.float64)
     noisy = joints + rng.normal(0.0, sigma, joints.shape)
     if smoothing > 0:  # per sequence, as the estimator smooths its estimates
-        edges = np.cumsum([0, *motion.lengths])
-        noisy = np.concatenate([gaussian_filter1d(noisy[a:b], smoothing, axis=0, mode="nearest")
-                                for a, b in zip(edges[:-1], edges[1:])])
+        noisy = np.concatenate([gaussian_filter1d(part, smoothing, axis=0, mode="nearest")
+                                for part in np.split(noisy, np.cumsum(motion.lengths)[:-1])])
     return MotionSet(motion.names, motion.lengths, {"joints_3d": noisy.astype(np.float32)},
                      {"fps": motion.sequence_fps()}, fps=motion.fps)
 

@@ -10,6 +10,10 @@ real 2D's self-supervised terms), two variants at a time. Each model is scored a
 ``benchmarks/input_noise.py`` scores (validation: the unlabeled clips' hidden 3D; the test split).
 The last printed line is one JSON object.
 """
+
+from __future__ import annotations
+
+import argparse
 import json
 import os
 import sys
@@ -22,46 +26,67 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "disable")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-if len(sys.argv) != 4:
-    sys.exit(__doc__)
-A = Path(sys.argv[1]).resolve()
-OUT = Path(sys.argv[2]).resolve()
-OUT.mkdir(exist_ok=True, parents=True)
 
-def filtered(quantile):
+
+def filtered_pairs(artifacts: Path, out: Path, quantile: float) -> Path:
+    """The round-1 pair store restricted to the best-tracked ``quantile`` of imitated sequences."""
     from posetriplet.store import read_store, write_store
-    path = OUT / f"pairs_q{quantile}.zarr"
+
     if quantile >= 1.0:
-        return A / "round_1" / "pairs.zarr"
+        return artifacts / "round_1" / "pairs.zarr"
+    path = out / f"pairs_q{quantile}.zarr"
     if path.exists():
         return path
-    im = read_store(A / "round_1" / "imitated.zarr")
-    err = np.asarray(im.sequences["tracking_mpjpe"], dtype=float)
-    keep_names = {n for n, e in zip(im.names, err) if e <= np.quantile(err, quantile)}
-    pairs = read_store(A / "round_1" / "pairs.zarr")
-    idx = [i for i, n in enumerate(pairs.names) if "/".join(n.split("/")[:2]) in keep_names]
-    write_store(path, pairs.select(idx))
-    print(f"q{quantile}: {len(keep_names)} of {len(im.names)} sequences, {len(idx)} of {len(pairs.names)} pair sequences", flush=True)
+    imitated = read_store(artifacts / "round_1" / "imitated.zarr")
+    error = np.asarray(imitated.sequences["tracking_mpjpe"], dtype=float)
+    threshold = np.quantile(error, quantile)
+    kept = [name for name, e in zip(imitated.names, error) if e <= threshold]
+    pairs = read_store(artifacts / "round_1" / "pairs.zarr")
+    # a projected sequence is named after the imitated one it came from: "<imitated>/<view>..."
+    index = [i for i, name in enumerate(pairs.names) if any(name.startswith(k + "/") for k in kept)]
+    write_store(path, pairs.select(index))
+    print(f"q{quantile}: {len(kept)} of {len(imitated.names)} sequences, {len(index)} of "
+          f"{len(pairs.names)} pair sequences", flush=True)
     return path
 
-def run(q):
+
+def run(job) -> dict:
+    artifacts, out, quantile = job
     from input_noise import scores
+
     from posetriplet.config import load_config
     from posetriplet.estimator.jobs import train_files
+
     config = load_config("default")
-    pairs = [A / "round_0" / "pairs.zarr", filtered(q)]
-    model = OUT / f"r1_q{q}.pt"
-    t = time.perf_counter()
-    train_files(pairs, model, config, init=A / "round_0" / "estimator.pt", unlabeled_path=A / "data" / "train_2d.zarr",
+    model = out / f"r1_q{quantile}.pt"
+    start = time.perf_counter()
+    train_files([artifacts / "round_0" / "pairs.zarr", filtered_pairs(artifacts, out, quantile)], model, config,
+                init=artifacts / "round_0" / "estimator.pt", unlabeled_path=artifacts / "data" / "train_2d.zarr",
                 round=1, progress=False)
-    r = {"quantile": q, "seconds": time.perf_counter() - t, **scores(model, A, config)}
-    print(json.dumps(r), flush=True)
-    return r
+    result = {"quantile": quantile, "seconds": time.perf_counter() - start, **scores(model, artifacts, config)}
+    print(json.dumps(result), flush=True)
+    return result
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("artifacts", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("quantiles", help="comma-separated, e.g. 1.0,0.75,0.5")
+    args = parser.parse_args()
+    artifacts, out = args.artifacts.resolve(), args.out.resolve()
+    for needed in ("round_0/pairs.zarr", "round_1/pairs.zarr", "round_1/imitated.zarr", "round_0/estimator.pt",
+                   "data/train_2d.zarr"):
+        if not (artifacts / needed).exists():
+            sys.exit(f"{artifacts / needed}: missing; run `make demo` first (rounds 0 and 1)")
+    out.mkdir(parents=True, exist_ok=True)
+    quantiles = [float(q) for q in args.quantiles.split(",") if q]
+    for q in quantiles:  # written once, before the workers read them
+        filtered_pairs(artifacts, out, q)
+    with ProcessPoolExecutor(2) as pool:
+        results = list(pool.map(run, [(artifacts, out, q) for q in quantiles]))
+    print(json.dumps({"artifacts": str(artifacts), "results": results}))
+
 
 if __name__ == "__main__":
-    qs = [float(x) for x in sys.argv[3].split(",")]
-    for q in qs:
-        filtered(q)
-    with ProcessPoolExecutor(2) as pool:
-        results = list(pool.map(run, qs))
-    print(json.dumps({"artifacts": str(A), "results": results}))
+    main()
