@@ -90,6 +90,27 @@ class FrameWindows:
         return self.frames[window_indices(self.offsets, centres, self.length)]
 
 
+def group_edges(group_frames, total_frames: int) -> np.ndarray | None:
+    """Frame edges of consecutive groups of sequences (e.g. one per pair store), checked to
+    partition ``total_frames``; ``None`` for no groups."""
+    if group_frames is None:
+        return None
+    edges = np.concatenate([[0], np.cumsum(group_frames)]).astype(np.int64)
+    if edges[-1] != total_frames or (np.diff(edges) <= 0).any():
+        raise ValueError(f"group frame counts {list(group_frames)} do not partition {total_frames} frames")
+    return edges
+
+
+def draw_centres(rng: np.random.Generator, total_frames: int, edges: np.ndarray | None, batch_size: int) -> np.ndarray:
+    """Window centre frames: uniform over all frames, or — with group ``edges`` — from every
+    group equally often, uniform within it."""
+    if edges is None:
+        return rng.integers(0, total_frames, size=batch_size)
+    group = rng.integers(0, len(edges) - 1, size=batch_size)
+    lo, hi = edges[group], edges[group + 1]
+    return lo + np.floor(rng.random(batch_size) * (hi - lo)).astype(np.int64)
+
+
 class WindowSampler:
     """Draws training windows from fixed 2D-3D pairs (a ``project`` stage store).
 
@@ -109,12 +130,7 @@ class WindowSampler:
         self.offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         self.receptive_field = receptive_field
         self.rng = np.random.default_rng(seed)
-        self.group_edges = None
-        if group_frames is not None:
-            edges = np.concatenate([[0], np.cumsum(group_frames)]).astype(np.int64)
-            if edges[-1] != self.offsets[-1] or (np.diff(edges) <= 0).any():
-                raise ValueError(f"group frame counts {list(group_frames)} do not partition {self.offsets[-1]} frames")
-            self.group_edges = edges
+        self.group_edges = group_edges(group_frames, self.offsets[-1])
 
     @classmethod
     def from_motion(cls, motion: MotionSet, receptive_field: int, seed: int = 0, source=None, group_frames=None):
@@ -125,12 +141,7 @@ class WindowSampler:
 
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
         """``(B, RF, 17, 2)`` input windows and ``(B, 17, 3)`` centre-frame targets."""
-        if self.group_edges is None:
-            centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
-        else:
-            group = self.rng.integers(0, len(self.group_edges) - 1, size=batch_size)
-            lo, hi = self.group_edges[group], self.group_edges[group + 1]
-            centres = lo + np.floor(self.rng.random(batch_size) * (hi - lo)).astype(np.int64)
+        centres = draw_centres(self.rng, self.offsets[-1], self.group_edges, batch_size)
         idx = window_indices(self.offsets, centres, self.receptive_field)
         return self.slopes[idx], self.points[centres]
 

@@ -95,7 +95,8 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
         from ..projector.heuristic import ProjectedWindowSampler
 
         def sampler(seed):
-            return ProjectedWindowSampler.from_motion(pairs, est.receptive_field, camera=config.camera, seed=seed)
+            return ProjectedWindowSampler.from_motion(pairs, est.receptive_field, camera=config.camera, seed=seed,
+                                                      group_frames=group_frames)
     else:
         def sampler(seed):
             return WindowSampler.from_motion(pairs, est.receptive_field, seed=seed, source=source,

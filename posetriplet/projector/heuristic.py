@@ -128,10 +128,10 @@ class ProjectedWindowSampler:
 
     def __init__(self, joints_world: np.ndarray, lengths, receptive_field: int,
                  camera: CameraSamplerConfig | None = None, seed: int = 0,
-                 bone_global: float = 0.0, bone_per_bone: float = 0.0):
-        from ..estimator.data import window_indices
+                 bone_global: float = 0.0, bone_per_bone: float = 0.0, group_frames=None):
+        from ..estimator.data import draw_centres, group_edges, window_indices
 
-        self._window_indices = window_indices
+        self._window_indices, self._draw_centres = window_indices, draw_centres
         self.joints = np.asarray(joints_world, dtype=np.float32)
         self.offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         self.receptive_field = receptive_field
@@ -139,6 +139,7 @@ class ProjectedWindowSampler:
         self.rng = np.random.default_rng(seed)
         self.bone_global, self.bone_per_bone = bone_global, bone_per_bone
         roots = self.joints[:, skeleton.ROOT, :2].astype(np.float64)
+        self.group_edges = group_edges(group_frames, self.offsets[-1])
         self.sequence_centres = np.stack([roots[a:b].mean(axis=0) for a, b in
                                           zip(self.offsets[:-1], self.offsets[1:])])
 
@@ -147,7 +148,7 @@ class ProjectedWindowSampler:
         return cls(motion.frames["joints_3d"], motion.lengths, receptive_field, **kwargs)
 
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
-        centres = self.rng.integers(0, self.offsets[-1], size=batch_size)
+        centres = self._draw_centres(self.rng, self.offsets[-1], self.group_edges, batch_size)
         windows = self.joints[self._window_indices(self.offsets, centres, self.receptive_field)]
         windows = augment_bone_lengths(windows, self.rng, self.bone_global, self.bone_per_bone)
         sequence = np.searchsorted(self.offsets, centres, side="right") - 1

@@ -61,3 +61,25 @@ def test_bone_length_augmentation(demo):
     augmented = augment_bone_lengths(joints, rng, 0.1, 0.05)
     feet = list(skeleton.FEET)
     np.testing.assert_allclose(augmented[..., feet, 2].min(), joints[..., feet, 2].min(), atol=1e-9)
+
+
+def test_projected_windows_draw_every_group_equally_often():
+    # Two groups of sequences, 1,000 and 100 frames (e.g. round 0's and round 1's pair
+    # stores): with group frame counts, half the windows come from the small one.
+    joints = np.zeros((1100, 17, 3), np.float32)
+    joints[:, :, 2] = np.linspace(0.0, 1.7, 17)
+    joints[:, :, 0] = np.arange(1100)[:, None] * 1e-3
+    lengths = [600, 400, 100]
+    uniform = ProjectedWindowSampler(joints, lengths, 9, seed=0)
+    grouped = ProjectedWindowSampler(joints, lengths, 9, seed=0, group_frames=[1000, 100])
+
+    def small_share(sampler):
+        centres = sampler._draw_centres(sampler.rng, sampler.offsets[-1], sampler.group_edges, 4000)
+        return float((centres >= 1000).mean())
+
+    assert abs(small_share(uniform) - 100 / 1100) < 0.03
+    assert abs(small_share(grouped) - 0.5) < 0.03
+    slopes, targets = grouped.sample(8)
+    assert slopes.shape == (8, 9, 17, 2) and targets.shape == (8, 17, 3)
+    with pytest.raises(ValueError, match="do not partition"):
+        ProjectedWindowSampler(joints, lengths, 9, group_frames=[1000, 99])
