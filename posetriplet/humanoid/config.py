@@ -36,6 +36,12 @@ class HumanoidConfig:
     jitter is 1.23x the reference's at 0.02 and 1.05x at 0.1 (P1 45.5 -> 43.4 mm). More (0.2-0.3:
     1.00-0.96x) slowed what PPO adds to the controller on a small budget (docs/imitator.md,
     "Joint armature and clean-motion jitter")."""
+    arm_armature: float | None = None
+    """Armature of the shoulder and elbow hinges (kg m^2); ``None``: ``armature``. Measured
+    only (``benchmarks/imitator_jitter.py``): the arms' extra jitter is mostly not their own."""
+    contact_solref: tuple[float, float] | None = None
+    """MuJoCo ``solref`` (time constant s, damping ratio) of every contact; ``None``: MuJoCo's
+    (0.02, 1). Measured only, like ``arm_armature``."""
     ankle_height: float = 0.055
     """Height of the ankle joint above the sole (m); the foot box spans it."""
     foot_length: float = 0.24
@@ -44,3 +50,11 @@ class HumanoidConfig:
     def __post_init__(self):
         if self.bone_lengths is not None:  # YAML gives a list
             object.__setattr__(self, "bone_lengths", tuple(float(x) for x in self.bone_lengths))
+        if self.contact_solref is not None:
+            solref = tuple(float(x) for x in self.contact_solref)
+            if len(solref) != 2 or solref[0] <= 0 or solref[1] <= 0:
+                from ..errors import InputError
+
+                raise InputError("imitator.humanoid.contact_solref",
+                                 f"must be (time constant > 0, damping ratio > 0), got {self.contact_solref!r}")
+            object.__setattr__(self, "contact_solref", solref)

@@ -236,6 +236,8 @@ def build_mjcf(rest: np.ndarray, config: HumanoidConfig = HumanoidConfig()) -> m
     root.option.flag.energy = "disable"
     root.default.geom.friction = [config.friction, 0.005, 0.0001]
     root.default.geom.condim = 3
+    if config.contact_solref is not None:
+        root.default.geom.solref = list(config.contact_solref)
     # Bodies collide with the floor only (contype & floor's conaffinity).
     root.default.geom.contype = 1
     root.default.geom.conaffinity = 0
@@ -264,8 +266,9 @@ def build_mjcf(rest: np.ndarray, config: HumanoidConfig = HumanoidConfig()) -> m
             vec = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1]}[axis]
             if _kind(name) == "forearm":
                 vec = [0, -1, 0]  # so that +angle flexes the elbow forwards
+            arm = config.arm_armature is not None and _kind(name) in ("upper_arm", "forearm")
             body.add("joint", name=f"{name}_{axis}", type="hinge", axis=vec,
-                     range=list(joint_range(name, axis)))
+                     range=list(joint_range(name, axis)), **({"armature": config.arm_armature} if arm else {}))
 
     def seg(body, a, b, kind, radius=None, shorten=0.0, name=None):
         pa, pb = rest[a] - rest[BODIES[body][1]], rest[b] - rest[BODIES[body][1]]

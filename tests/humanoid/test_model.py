@@ -68,3 +68,20 @@ def test_velocity_matches_finite_difference(humanoid, demo):
     hinge_diff = (qpos[2:, 7:] - qpos[:-2, 7:]) * 15.0
     assert np.allclose(qvel[1:-1, 6:], hinge_diff, atol=1e-9)
     assert np.allclose(qvel[1:-1, 0:3], (qpos[2:, :3] - qpos[:-2, :3]) * 15.0, atol=1e-9)
+
+
+def test_arm_armature_and_contact_solref_reach_the_model():
+    from posetriplet.errors import InputError
+
+    default = Humanoid()
+    assert np.allclose(default.model.dof_armature[6:], default.config.armature)
+    assert np.allclose(default.model.geom_solref[:, 0], 0.02)  # MuJoCo's own
+    h = Humanoid(None, HumanoidConfig(arm_armature=0.5, contact_solref=[0.04, 1]))
+    arms = [i for i, n in enumerate(h.hinge_names) if "arm" in n]
+    assert len(arms) == 8  # shoulders 3 + elbow 1, each side
+    armature = h.model.dof_armature[6:]
+    assert np.allclose(armature[arms], 0.5)
+    assert np.allclose(np.delete(armature, arms), h.config.armature)
+    assert np.allclose(h.model.geom_solref, [0.04, 1.0])
+    with pytest.raises(InputError, match="contact_solref"):
+        HumanoidConfig(contact_solref=(0.0, 1.0))
