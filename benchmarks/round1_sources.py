@@ -1,0 +1,96 @@
+"""What round 1 learns from: the imitated estimates (the pipeline), the estimates themselves
+(no imitator), or both, retrained on a finished demo run's stores.
+
+    python benchmarks/round1_sources.py ARTIFACTS OUT_DIR [--variants imitated,estimates,both]
+
+- ``imitated``: rounds 0 and 1's pairs, as ``train_r1`` trains (the round-1 pairs project the
+  imitated motion);
+- ``estimates``: round 0's pairs and a projection of P0's estimates of the unlabeled 2D
+  (``round_1/estimated.zarr``) by the profile's projector, in place of the imitated motion's —
+  the loop without the imitator in round 1;
+- ``both``: all three pair stores, each drawn equally often (``train.balance_stores``).
+
+Each variant is trained as ``train_r1`` trains (warm-started from the run's P0, the real 2D's
+self-supervised terms), two at a time, and scored as ``benchmarks/input_noise.py`` scores
+(validation: the unlabeled clips' hidden 3D, which a choice is made on; and the test split).
+No 3D of the unlabeled clips reaches training: the projected estimates are the estimator's own.
+The last printed line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+VARIANTS = ("imitated", "estimates", "both")
+
+
+def estimate_pairs(artifacts: Path, out: Path) -> Path:
+    """Round 1's estimates projected as ``project_r1`` projects the imitated motion (written once)."""
+    from posetriplet.config import load_config
+    from posetriplet.projector.project import project_files
+
+    path = out / "estimate_pairs.zarr"
+    if not path.exists():
+        project_files(artifacts / "round_1" / "estimated.zarr", artifacts / "data" / "train_2d.zarr", path,
+                      load_config("default"), round=1, info_out=out / "estimate_pairs.json", progress=False)
+    return path
+
+
+def pair_stores(artifacts: Path, out: Path, variant: str) -> list[Path]:
+    round_0, imitated = artifacts / "round_0" / "pairs.zarr", artifacts / "round_1" / "pairs.zarr"
+    estimates = out / "estimate_pairs.zarr"
+    return {"imitated": [round_0, imitated], "estimates": [round_0, estimates],
+            "both": [round_0, imitated, estimates]}[variant]
+
+
+def run(job) -> dict:
+    artifacts, out, variant = job
+    from input_noise import scores
+
+    from posetriplet.config import load_config
+    from posetriplet.estimator.jobs import train_files
+
+    config = load_config("default")
+    model = out / f"r1_{variant}.pt"
+    start = time.perf_counter()
+    train_files(pair_stores(artifacts, out, variant), model, config, init=artifacts / "round_0" / "estimator.pt",
+                unlabeled_path=artifacts / "data" / "train_2d.zarr", round=1, progress=False)
+    result = {"variant": variant, "seconds": time.perf_counter() - start, **scores(model, artifacts, config)}
+    print(json.dumps(result), flush=True)
+    return result
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("artifacts", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--variants", default=",".join(VARIANTS))
+    args = parser.parse_args()
+    variants = [v for v in args.variants.split(",") if v]
+    unknown = sorted(set(variants) - set(VARIANTS))
+    if unknown:
+        sys.exit(f"unknown variants {unknown}; known: {', '.join(VARIANTS)}")
+    artifacts, out = args.artifacts.resolve(), args.out.resolve()
+    for needed in ("round_0/pairs.zarr", "round_0/estimator.pt", "round_1/pairs.zarr", "round_1/estimated.zarr",
+                   "data/train_2d.zarr", "data/train_3d_hidden.zarr", "data/test.zarr"):
+        if not (artifacts / needed).exists():
+            sys.exit(f"{artifacts / needed}: missing; run `make demo` first (rounds 0 and 1)")
+    out.mkdir(parents=True, exist_ok=True)
+    estimate_pairs(artifacts, out)  # written once, before the workers read it
+    with ProcessPoolExecutor(2) as pool:
+        results = list(pool.map(run, [(artifacts, out, v) for v in variants]))
+    print(json.dumps({"artifacts": str(artifacts), "results": results}))
+
+
+if __name__ == "__main__":
+    main()
