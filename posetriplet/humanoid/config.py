@@ -38,10 +38,12 @@ class HumanoidConfig:
     "Joint armature and clean-motion jitter")."""
     arm_armature: float | None = None
     """Armature of the shoulder and elbow hinges (kg m^2); ``None``: ``armature``. Measured
-    only (``benchmarks/imitator_jitter.py``): the arms' extra jitter is mostly not their own."""
+    only (``benchmarks/imitator_jitter.py``): 0.5 takes the controller's wrists from 1.4x to
+    1.25x the reference's jitter, and its held-out P1 from 43.1 to 44.4 mm."""
     contact_solref: tuple[float, float] | None = None
     """MuJoCo ``solref`` (time constant s, damping ratio) of every contact; ``None``: MuJoCo's
-    (0.02, 1). Measured only, like ``arm_armature``."""
+    (0.02, 1). Measured only, like ``arm_armature``: (0.04, 1) takes the root's jitter from 1.43x
+    to 1.33x the reference's, P1 from 43.1 to 43.9 mm."""
     ankle_height: float = 0.055
     """Height of the ankle joint above the sole (m); the foot box spans it."""
     foot_length: float = 0.24
