@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import sys
 import time
@@ -87,7 +88,9 @@ def main():
             sys.exit(f"{artifacts / needed}: missing; run `make demo` first (rounds 0 and 1)")
     out.mkdir(parents=True, exist_ok=True)
     estimate_pairs(artifacts, out)  # written once, before the workers read it
-    with ProcessPoolExecutor(2) as pool:
+    # spawn, not fork: the projection above ran torch's thread pool, which a forked worker
+    # inherits locked (the workers then hang at 0 CPU).
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         results = list(pool.map(run, [(artifacts, out, v) for v in variants]))
     print(json.dumps({"artifacts": str(artifacts), "results": results}))
 
