@@ -122,7 +122,10 @@ class TrainConfig:
     over all frames."""
     cameras_per_sequence: int = 0
     """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
-    heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs)."""
+    heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs;
+    ``balance_stores`` applies either way). Measured in the loop (docs/coevolution.md): round 0
+    96.2 mm test P1 against 97.0 with the stores' views, round 1 90.3 against 84.8 (no learned
+    cameras), so it is off by default."""
     eval_every: int = 500
     """Steps between evaluations on the test split, when one is given (0 = only at the end)."""
     max_seconds: float = 0.0
