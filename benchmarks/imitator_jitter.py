@@ -8,7 +8,10 @@ Reported per variant: P1 (mm), the summary jitter ratio (frame-weighted mean jer
 imitated motion over the reference's, the figure the other benchmarks give), the ratio per
 clip and per joint (mean jerk of that joint over the reference's).
 
-    python benchmarks/imitator_jitter.py [--humanoid '{}' '{"arm_armature": 0.5}']
+    python benchmarks/imitator_jitter.py [--humanoid '{}' '{"arm_armature": 0.5}'] [--plot docs/jitter.png]
+
+``--plot`` draws the per-joint and per-clip ratios of every variant as bars beside the
+reference's level (1).
 
 Prints one JSON object as the last line.
 """
@@ -19,6 +22,7 @@ import argparse
 import dataclasses
 import json
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -49,6 +53,7 @@ def main():
     parser.add_argument("--clips", nargs="*", default=HELD_OUT)
     parser.add_argument("--humanoid", nargs="*", default=["{}"])
     parser.add_argument("--override", default="{}", help="JSON merged into the profile for every variant")
+    parser.add_argument("--plot", type=Path, default=None, help="PNG of the per-joint and per-clip ratios")
     args = parser.parse_args()
     torch.set_num_threads(1)
     out = {"clips": args.clips, "runs": []}
@@ -89,7 +94,36 @@ def main():
         print(f"{fields_json}: P1 {run['tracking_p1_root_relative_mm']:.1f} mm, jitter x{run['jitter_ratio']:.2f}; "
               + ", ".join(f"{n} x{v:.2f}" for n, v in run["jitter_ratio_per_clip"].items()), flush=True)
         print("  per joint: " + ", ".join(f"{n} x{v:.2f}" for n, v in run["jitter_ratio_per_joint"].items()), flush=True)
+    if args.plot is not None:
+        plot(out["runs"], args.plot)
     print(json.dumps(out))
+
+
+def plot(runs: list[dict], path: Path) -> None:
+    """Bars of each variant's jitter ratio per joint (left) and per clip (right)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1]})
+    width = 0.8 / len(runs)
+    for axis, key in ((left, "jitter_ratio_per_joint"), (right, "jitter_ratio_per_clip")):
+        names = list(runs[0][key])
+        for k, run in enumerate(runs):
+            label = json.dumps(run["humanoid"]) if run["humanoid"] else "default"
+            axis.bar(np.arange(len(names)) + (k - (len(runs) - 1) / 2) * width, [run[key][n] for n in names],
+                     width, label=label)
+        axis.axhline(1.0, color="black", linewidth=1)
+        axis.set_xticks(np.arange(len(names)))
+        axis.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
+    left.set_ylabel("mean jerk, imitated / reference")
+    left.set_title("per joint (controller, 5 held-out clips)")
+    right.set_title("per clip")
+    left.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
 
 
 if __name__ == "__main__":
