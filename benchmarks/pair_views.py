@@ -1,0 +1,88 @@
+"""How a round's pairs are seen (``project`` settings: learned-camera share, camera GAN steps,
+views per sequence), measured by re-projecting a finished demo run's motion and retraining.
+
+    python benchmarks/pair_views.py ARTIFACTS OUT_DIR --round 1 --variants '{"learned_fraction": 0}' '{"gan_steps": 200}'
+
+Each variant is a JSON object of ``project`` settings merged over the default profile. For
+round 1, ``project_r1`` is redone on the run's ``round_1/imitated.zarr`` with those settings and
+round 1 is retrained as ``train_r1`` trains (round 0's pairs as they were, warm-started from the
+run's P0, the real 2D's self-supervised terms); for round 0, ``project_r0`` is redone on
+``round_0/imitated.zarr`` and P0 is retrained from scratch as ``train_r0`` trains. Two variants
+run at a time (spawned processes of one torch thread each). Each model is scored as
+``benchmarks/input_noise.py`` scores (validation: the unlabeled clips' hidden 3D, which a choice is
+made on; and the test split). ``{}`` reproduces the run's own round. The last printed line is one
+JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def run(job) -> dict:
+    artifacts, out, round_, settings = job
+    import torch
+    from input_noise import scores
+
+    from posetriplet.config import load_config
+    from posetriplet.estimator.jobs import train_files
+    from posetriplet.projector.project import project_files
+
+    torch.set_num_threads(1)
+    config = load_config("default", {"project": settings})
+    tag = hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
+    pairs = out / f"pairs_r{round_}_{tag}.zarr"
+    start = time.perf_counter()
+    project_files(artifacts / f"round_{round_}" / "imitated.zarr", artifacts / "data" / "train_2d.zarr", pairs,
+                  config, round=round_, info_out=out / f"pairs_r{round_}_{tag}.json", progress=False)
+    stores = [artifacts / "round_0" / "pairs.zarr", pairs] if round_ else [pairs]
+    init = artifacts / "round_0" / "estimator.pt" if round_ else None
+    model = out / f"r{round_}_{tag}.pt"
+    train_files(stores, model, config, init=init, unlabeled_path=artifacts / "data" / "train_2d.zarr",
+                round=round_, progress=False)
+    result = {"round": round_, "project": settings, "seconds": time.perf_counter() - start,
+              **scores(model, artifacts, config)}
+    print(json.dumps(result), flush=True)
+    return result
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("artifacts", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--round", type=int, choices=(0, 1), default=1)
+    parser.add_argument("--variants", nargs="+", default=["{}"], help="JSON objects of project settings")
+    args = parser.parse_args()
+    try:
+        variants = [json.loads(v) for v in args.variants]
+    except json.JSONDecodeError as e:
+        sys.exit(f"--variants: not JSON ({e})")
+    if not all(isinstance(v, dict) for v in variants):
+        sys.exit("--variants: each must be a JSON object of project settings, e.g. '{\"learned_fraction\": 0}'")
+    artifacts, out = args.artifacts.resolve(), args.out.resolve()
+    needed = [f"round_{args.round}/imitated.zarr", "data/train_2d.zarr", "data/train_3d_hidden.zarr", "data/test.zarr"]
+    if args.round:
+        needed += ["round_0/pairs.zarr", "round_0/estimator.pt"]
+    for path in needed:
+        if not (artifacts / path).exists():
+            sys.exit(f"{artifacts / path}: missing; run `make demo` first (rounds 0 and 1)")
+    out.mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        results = list(pool.map(run, [(artifacts, out, args.round, v) for v in variants]))
+    print(json.dumps({"artifacts": str(artifacts), "results": results}))
+
+
+if __name__ == "__main__":
+    main()
