@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -52,20 +51,13 @@ def filtered_pairs(artifacts: Path, out: Path, quantile: float) -> Path:
 
 def run(job) -> dict:
     artifacts, out, quantile = job
-    from input_noise import scores
+    from input_noise import retrain_and_score
 
     from posetriplet.config import load_config
-    from posetriplet.estimator.jobs import train_files
 
-    config = load_config("default")
-    model = out / f"r1_q{quantile}.pt"
-    start = time.perf_counter()
-    train_files([artifacts / "round_0" / "pairs.zarr", filtered_pairs(artifacts, out, quantile)], model, config,
-                init=artifacts / "round_0" / "estimator.pt", unlabeled_path=artifacts / "data" / "train_2d.zarr",
-                round=1, progress=False)
-    result = {"quantile": quantile, "seconds": time.perf_counter() - start, **scores(model, artifacts, config)}
-    print(json.dumps(result), flush=True)
-    return result
+    pairs = [artifacts / "round_0" / "pairs.zarr", filtered_pairs(artifacts, out, quantile)]
+    return retrain_and_score(pairs, out / f"r1_q{quantile}.pt", load_config("default"), artifacts, 1,
+                             {"quantile": quantile})
 
 
 def main():

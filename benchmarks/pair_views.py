@@ -22,7 +22,6 @@ import json
 import multiprocessing
 import os
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -34,28 +33,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 def run(job) -> dict:
     artifacts, out, round_, settings = job
     import torch
-    from input_noise import scores
+    from input_noise import retrain_and_score
 
     from posetriplet.config import load_config
-    from posetriplet.estimator.jobs import train_files
     from posetriplet.projector.project import project_files
 
     torch.set_num_threads(1)
     config = load_config("default", {"project": settings})
     tag = hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
     pairs = out / f"pairs_r{round_}_{tag}.zarr"
-    start = time.perf_counter()
     project_files(artifacts / f"round_{round_}" / "imitated.zarr", artifacts / "data" / "train_2d.zarr", pairs,
                   config, round=round_, info_out=out / f"pairs_r{round_}_{tag}.json", progress=False)
     stores = [artifacts / "round_0" / "pairs.zarr", pairs] if round_ else [pairs]
-    init = artifacts / "round_0" / "estimator.pt" if round_ else None
-    model = out / f"r{round_}_{tag}.pt"
-    train_files(stores, model, config, init=init, unlabeled_path=artifacts / "data" / "train_2d.zarr",
-                round=round_, progress=False)
-    result = {"round": round_, "project": settings, "seconds": time.perf_counter() - start,
-              **scores(model, artifacts, config)}
-    print(json.dumps(result), flush=True)
-    return result
+    return retrain_and_score(stores, out / f"r{round_}_{tag}.pt", config, artifacts, round_,
+                             {"round": round_, "project": settings})
 
 
 def main():

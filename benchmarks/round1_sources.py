@@ -24,7 +24,6 @@ import json
 import multiprocessing
 import os
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -56,19 +55,12 @@ def pair_stores(artifacts: Path, out: Path, variant: str) -> list[Path]:
 
 def run(job) -> dict:
     artifacts, out, variant = job
-    from input_noise import scores
+    from input_noise import retrain_and_score
 
     from posetriplet.config import load_config
-    from posetriplet.estimator.jobs import train_files
 
-    config = load_config("default")
-    model = out / f"r1_{variant}.pt"
-    start = time.perf_counter()
-    train_files(pair_stores(artifacts, out, variant), model, config, init=artifacts / "round_0" / "estimator.pt",
-                unlabeled_path=artifacts / "data" / "train_2d.zarr", round=1, progress=False)
-    result = {"variant": variant, "seconds": time.perf_counter() - start, **scores(model, artifacts, config)}
-    print(json.dumps(result), flush=True)
-    return result
+    return retrain_and_score(pair_stores(artifacts, out, variant), out / f"r1_{variant}.pt", load_config("default"),
+                             artifacts, 1, {"variant": variant})
 
 
 def main():
