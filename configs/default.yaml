@@ -38,7 +38,11 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # run's stores and +2.3 on another's (docs/coevolution.md, benchmarks/input_noise.py).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
         novel_view_weight: 0.1, balance_stores: true}
-project: {cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
+# Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,
+# round 1's estimates of the unlabeled 2D were 4.0 mm P1 better against their hidden 3D (rounds
+# 2-3 of the whole loop: 90.9 / 90.7 against 94.9 / 93.7), while round 0 was not helped
+# (docs/coevolution.md, benchmarks/pair_views.py).
+project: {cameras_per_sequence: 8, round0_cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
 # Hallucinator: a 2-layer width-96 transformer predicting a residual over Hermite
 # interpolation (docs/hallucinator.md); 48 new 4-second sequences per round (re-imitation keeps
 # only sequences without a single termination: of 16 ten-second ones it kept none, measured).

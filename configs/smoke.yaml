@@ -16,7 +16,7 @@ imitator:
   trajectory: {seconds: 3.0}
 estimator: {channels: 32, filter_widths: [3, 3]}
 train: {steps: 6, batch_size: 16, eval_every: 3, unlabeled_batch_size: 8}
-project: {cameras_per_sequence: 2, gan_steps: 3, gan_batch_size: 8, gan_channels: 16, window: 16, context: 4}
+project: {cameras_per_sequence: 2, round0_cameras_per_sequence: 0, gan_steps: 3, gan_batch_size: 8, gan_channels: 16, window: 16, context: 4}
 hallucinate:
   model: {width: 16, heads: 2, feedforward: 32, encoder_width: 8, noise_dim: 4}
   train: {steps: 4, batch_size: 8, gap_max: 8, diversity_samples: 2}

@@ -1,6 +1,7 @@
 """DVC stage `project`: world-frame 3D motion -> 2D-3D training pairs for the estimator.
 
-Every sequence is seen by ``project.cameras_per_sequence`` cameras, a share
+Every sequence is seen by ``project.cameras_per_sequence`` cameras (in round 0
+``project.round0_cameras_per_sequence``, when set), a share
 ``project.learned_fraction`` of them learned (a camera generator trained here against
 the real unlabeled 2D with a least-squares GAN), the rest heuristic random cameras
 (the ``camera`` section); see posetriplet/projector/project.py.

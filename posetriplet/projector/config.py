@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 
@@ -30,6 +31,9 @@ class ProjectConfig:
 
     cameras_per_sequence: int = 4
     """Views of every 3D sequence."""
+    round0_cameras_per_sequence: int = 0
+    """Views of every sequence in round 0 (the procedural motion, several times the frames of a
+    later round's estimates); 0: ``cameras_per_sequence``."""
     learned_fraction: float = 0.5
     """Share of the views that use learned (GAN) cameras; 0 = heuristic only (no GAN trained)."""
     window: int = 64
@@ -61,3 +65,9 @@ class ProjectConfig:
     """Frames before a fail-safe reset that are cut with it (the humanoid already losing the reference)."""
     seed: int = 0
     """Seed of cameras, GAN training and augmentation."""
+
+    def for_round(self, round: int | None) -> "ProjectConfig":
+        """The settings a round projects with (``round0_cameras_per_sequence`` in round 0)."""
+        if round == 0 and self.round0_cameras_per_sequence > 0:
+            return dataclasses.replace(self, cameras_per_sequence=self.round0_cameras_per_sequence)
+        return self

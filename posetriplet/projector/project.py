@@ -73,6 +73,8 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
         raise InputError(source, "no joints_3d (world-frame 3D motion) to project")
     if not 0.0 <= config.learned_fraction <= 1.0:
         raise InputError(source, f"learned_fraction must be in [0, 1], got {config.learned_fraction}")
+    if config.cameras_per_sequence < 1:
+        raise InputError(source, f"cameras_per_sequence must be at least 1, got {config.cameras_per_sequence}")
     camera = camera or CameraSamplerConfig()
     if device is None:
         from ..estimator.train import default_device
@@ -241,8 +243,9 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         if len(motion):
             pieces.append(motion)
     real = read_store(real_2d_path) if real_2d_path is not None else None
+    project_config = config.project.for_round(round)
     if pieces:
-        result = project_motion(MotionSet.concatenate(pieces), real, config.project, config.camera,
+        result = project_motion(MotionSet.concatenate(pieces), real, project_config, config.camera,
                                 progress=progress, source=motion_paths[0])
     else:
         # Nothing survived (e.g. re-imitation kept no sequence): an empty pair store, which
@@ -250,7 +253,7 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         result = ProjectResult(empty_pairs(), {"heuristic_views": 0, "heuristic_splits": 0, "learned_windows": 0,
                                                "learned_fallbacks": 0, "gan_history": [], "empty": True})
     result.info["segments"] = cut
-    settings = {"project": to_dict(config.project), "camera": to_dict(config.camera)}
+    settings = {"project": to_dict(project_config), "camera": to_dict(config.camera)}
     inputs = {f"motion{i}": p for i, p in enumerate(motion_paths)}
     if real_2d_path is not None:
         inputs["real_2d"] = real_2d_path

@@ -123,3 +123,25 @@ def test_nothing_left_to_project_writes_an_empty_pair_store_that_training_skips(
     assert result.info["empty"] and len(read_store(tmp_path / "pairs.zarr")) == 0
     with pytest.raises(InputError, match="every pair store is empty"):
         train_files([tmp_path / "pairs.zarr"], tmp_path / "x.pt", config, progress=False)
+
+
+def test_round_zero_projects_with_its_own_view_count(tmp_path, clips):
+    import dataclasses
+
+    from posetriplet.config import load_config
+    from posetriplet.projector.project import project_files
+    from posetriplet.store import read_store, write_store
+
+    write_store(tmp_path / "motion.zarr", clips)
+    config = load_config("smoke")
+    config = dataclasses.replace(config, project=dataclasses.replace(
+        config.project, cameras_per_sequence=3, round0_cameras_per_sequence=1, learned_fraction=0.0))
+    views = {}
+    for k in (0, 1):
+        project_files(tmp_path / "motion.zarr", None, tmp_path / f"pairs{k}.zarr", config, round=k, progress=False)
+        pairs = read_store(tmp_path / f"pairs{k}.zarr")
+        views[k] = len(pairs)
+        assert pairs.attrs["provenance"]["config"]["project"]["cameras_per_sequence"] == (1, 3)[k]
+    assert views == {0: len(clips), 1: 3 * len(clips)}
+    with pytest.raises(InputError, match="cameras_per_sequence must be at least 1"):
+        project_motion(clips, None, dataclasses.replace(config.project, cameras_per_sequence=0), progress=False)
