@@ -7,7 +7,9 @@ Each variant is a JSON object of ``project`` settings merged over the default pr
 round 1, ``project_r1`` is redone on the run's ``round_1/imitated.zarr`` with those settings and
 round 1 is retrained as ``train_r1`` trains (round 0's pairs as they were, warm-started from the
 run's P0, the real 2D's self-supervised terms); for round 0, ``project_r0`` is redone on
-``round_0/imitated.zarr`` and P0 is retrained from scratch as ``train_r0`` trains. Two variants
+``round_0/imitated.zarr`` and P0 is retrained from scratch as ``train_r0`` trains (round 0's
+views per sequence are ``round0_cameras_per_sequence``, e.g. ``'{"round0_cameras_per_sequence": 8}'``).
+Two variants
 run at a time (spawned processes of one torch thread each). Each model is scored as
 ``benchmarks/input_noise.py`` scores (validation: the unlabeled clips' hidden 3D, which a choice is
 made on; and the test split). ``{}`` reproduces the run's own round. The last printed line is one
