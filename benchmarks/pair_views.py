@@ -2,6 +2,7 @@
 views per sequence), measured by re-projecting a finished demo run's motion and retraining.
 
     python benchmarks/pair_views.py ARTIFACTS OUT_DIR --round 1 --variants '{"learned_fraction": 0}' '{"gan_steps": 200}'
+        [--train '{"seed": 1}']   (train settings for every variant: e.g. the estimator's seed)
 
 Each variant is a JSON object of ``project`` settings merged over the default profile. For
 round 1, ``project_r1`` is redone on the run's ``round_1/imitated.zarr`` with those settings and
@@ -33,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def run(job) -> dict:
-    artifacts, out, round_, settings = job
+    artifacts, out, round_, settings, train = job
     import torch
     from input_noise import retrain_and_score
 
@@ -41,14 +42,14 @@ def run(job) -> dict:
     from posetriplet.projector.project import project_files
 
     torch.set_num_threads(1)
-    config = load_config("default", {"project": settings})
-    tag = hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
+    config = load_config("default", {"project": settings, "train": train})
+    tag = hashlib.sha1(json.dumps([settings, train], sort_keys=True).encode()).hexdigest()[:8]
     pairs = out / f"pairs_r{round_}_{tag}.zarr"
     project_files(artifacts / f"round_{round_}" / "imitated.zarr", artifacts / "data" / "train_2d.zarr", pairs,
                   config, round=round_, info_out=out / f"pairs_r{round_}_{tag}.json", progress=False)
     stores = [artifacts / "round_0" / "pairs.zarr", pairs] if round_ else [pairs]
     return retrain_and_score(stores, out / f"r{round_}_{tag}.pt", config, artifacts, round_,
-                             {"round": round_, "project": settings})
+                             {"round": round_, "project": settings, "train": train})
 
 
 def main():
@@ -57,11 +58,19 @@ def main():
     parser.add_argument("out", type=Path)
     parser.add_argument("--round", type=int, choices=(0, 1), default=1)
     parser.add_argument("--variants", nargs="+", default=["{}"], help="JSON objects of project settings")
+    parser.add_argument("--train", default="{}",
+                        help="JSON of train settings for every variant, e.g. '{\"seed\": 1}' (the spread of a retraining)")
     args = parser.parse_args()
     try:
         variants = [json.loads(v) for v in args.variants]
     except json.JSONDecodeError as e:
         sys.exit(f"--variants: not JSON ({e})")
+    try:
+        train = json.loads(args.train)
+    except json.JSONDecodeError as e:
+        sys.exit(f"--train: not JSON ({e})")
+    if not isinstance(train, dict):
+        sys.exit("--train: must be a JSON object of train settings, e.g. '{\"seed\": 1}'")
     if not all(isinstance(v, dict) for v in variants):
         sys.exit("--variants: each must be a JSON object of project settings, e.g. '{\"learned_fraction\": 0}'")
     artifacts, out = args.artifacts.resolve(), args.out.resolve()
@@ -73,7 +82,7 @@ def main():
             sys.exit(f"{artifacts / path}: missing; run `make demo` first (rounds 0 and 1)")
     out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(run, [(artifacts, out, args.round, v) for v in variants]))
+        results = list(pool.map(run, [(artifacts, out, args.round, v, train) for v in variants]))
     print(json.dumps({"artifacts": str(artifacts), "results": results}))
 
 
