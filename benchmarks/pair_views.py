@@ -13,7 +13,8 @@ views per sequence are ``round0_cameras_per_sequence``, e.g. ``'{"round0_cameras
 Two variants
 run at a time (spawned processes of one torch thread each). Each model is scored as
 ``benchmarks/input_noise.py`` scores (validation: the unlabeled clips' hidden 3D, which a choice is
-made on; and the test split). ``{}`` reproduces the run's own round. The last printed line is one
+made on; and the test split), and the cameras of its learned and heuristic views are summarised
+(mean and spread of height, downward look, distance). ``{}`` reproduces the run's own round. The last printed line is one
 JSON object.
 """
 
@@ -49,7 +50,32 @@ def run(job) -> dict:
                   config, round=round_, info_out=out / f"pairs_r{round_}_{tag}.json", progress=False)
     stores = [artifacts / "round_0" / "pairs.zarr", pairs] if round_ else [pairs]
     return retrain_and_score(stores, out / f"r{round_}_{tag}.pt", config, artifacts, round_,
-                             {"round": round_, "project": settings, "train": train})
+                             {"round": round_, "project": settings, "train": train, "views": view_spread(pairs)})
+
+
+def view_spread(path) -> dict:
+    """Mean and spread of the cameras of the learned and of the heuristic views of a pair store:
+    height (m), how far the optical axis looks down (degrees), horizontal distance to the
+    sequence's mean root (m)."""
+    import numpy as np
+
+    from posetriplet.store import read_store
+
+    pairs = read_store(path, fields=["joints_3d"])
+    rotation, translation = pairs.sequences["camera_rotation"], pairs.sequences["camera_translation"]
+    centre = -np.einsum("nji,nj->ni", rotation, translation)
+    down = np.degrees(np.arcsin(np.clip(-rotation[:, 2, 2], -1, 1)))
+    seq = np.repeat(np.arange(len(pairs)), pairs.lengths)
+    root = np.stack([pairs.frames["joints_3d"][seq == i, 0].mean(0) for i in range(len(pairs))])
+    distance = np.linalg.norm((centre - root)[:, :2], axis=1)
+    learned = np.array(["/gan" in n for n in pairs.names])
+    out = {}
+    for kind, mask in (("learned", learned), ("heuristic", ~learned)):
+        if mask.any():
+            out[kind] = {name: [round(float(v[mask].mean()), 3), round(float(v[mask].std()), 3)]
+                         for name, v in (("height_m", centre[:, 2]), ("looks_down_deg", down),
+                                         ("distance_m", distance))}
+    return out
 
 
 def main():

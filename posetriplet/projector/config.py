@@ -48,6 +48,10 @@ class ProjectConfig:
     """Adam learning rate of both GAN networks."""
     gan_channels: int = 128
     """Hidden width of the generator and the discriminator."""
+    gan_diversity_weight: float = 0.0
+    """Weight of the camera GAN's mode-seeking term (``projector.learned.train_camera_gan``): 0
+    off. Without it each seed's generator puts every window's camera at nearly one height, pitch
+    and distance (docs/coevolution.md, "Why the learned cameras are a lottery")."""
     gan_threads: int = 1
     """CPU threads of torch while the GAN trains (0 = torch's default). Its nets are small:
     measured under load on 2 shared cores, a 100-step run took 3.5 s on 1 thread, 37 s on 2."""

@@ -82,6 +82,20 @@ class CameraGenerator(nn.Module):
             "roll": math.radians(bounds.roll_deg) * torch.tanh(raw[:, 6]),
         }
 
+    def unit_parameters(self, p: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``(B, 7)``: each camera parameter of :meth:`parameters_of` rescaled to its range
+        (yaw as cos / sin halves, the rest to [0, 1]), so that differences are comparable."""
+        b = self.bounds
+        span = lambda r: max(r[1] - r[0], 1e-6)  # noqa: E731
+        pitch, roll = math.radians(b.pitch_deg), math.radians(b.roll_deg)
+        return torch.stack([
+            0.5 * torch.cos(p["yaw"]), 0.5 * torch.sin(p["yaw"]),
+            (p["distance"] - b.distance[0]) / span(b.distance),
+            (p["height"] - b.height[0]) / span(b.height),
+            (p["target_height"] - b.target_height[0]) / span(b.target_height),
+            (p["pitch"] + pitch) / max(2 * pitch, 1e-6), (p["roll"] + roll) / max(2 * roll, 1e-6),
+        ], dim=1)
+
     def forward(self, joints: torch.Tensor, noise: torch.Tensor | None = None):
         if noise is None:
             noise = torch.randn(joints.shape[0], self.noise_dim, device=joints.device)
@@ -157,7 +171,8 @@ class GanResult:
 def train_camera_gan(motion_windows, real_windows, window: int, steps: int, batch_size: int = 64,
                      lr: float = 1e-4, channels: int = 128, noise_dim: int = 16,
                      bounds: CameraBounds | None = None, seed: int = 0, device=None,
-                     progress: bool = True, log_every: int = 50, num_threads: int = 1) -> GanResult:
+                     progress: bool = True, log_every: int = 50, num_threads: int = 1,
+                     diversity_weight: float = 0.0) -> GanResult:
     """Train the generator and discriminator.
 
     Args:
@@ -165,16 +180,21 @@ def train_camera_gan(motion_windows, real_windows, window: int, steps: int, batc
         real_windows: ``sample(batch_size) -> (B, window, 17, 2)`` ray-slope windows of the real 2D.
         num_threads: torch CPU threads while training (0 = leave as is); the nets are small
             enough that one thread wins on a shared machine.
+        diversity_weight: weight of a mode-seeking term (Mao et al., CVPR 2019): two noise
+            draws for the same window, the generator penalised by ``|z1 - z2| / |u1 - u2|``
+            (``u``: :meth:`CameraGenerator.unit_parameters` but the yaw: distance, heights,
+            pitch, roll), so that it keeps using its noise instead of collapsing to one
+            viewpoint. 0: off.
     """
     from ..estimator.threads import torch_threads
 
     with torch_threads(num_threads):
         return _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, channels, noise_dim,
-                          bounds, seed, device, progress, log_every)
+                          bounds, seed, device, progress, log_every, diversity_weight)
 
 
 def _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, channels, noise_dim, bounds, seed,
-               device, progress, log_every) -> GanResult:
+               device, progress, log_every, diversity_weight=0.0) -> GanResult:
     device = device or torch.device("cpu")
     torch.manual_seed(seed)
     gen = CameraGenerator(window, channels, noise_dim, bounds).to(device)
@@ -186,13 +206,20 @@ def _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, chan
     for step in bar:
         joints = torch.as_tensor(motion_windows.sample(batch_size), dtype=torch.float32, device=device)
         real = torch.as_tensor(real_windows.sample(batch_size), dtype=torch.float32, device=device)
-        rotation, translation = gen(joints)
-        _, fake = project_slopes(joints, rotation, translation)
+        noise = torch.randn(joints.shape[0], noise_dim, device=device)
+        params = gen.parameters_of(joints, noise)
+        _, fake = project_slopes(joints, *look_at_torch(params))
         loss_d = lsgan_losses(disc(real), disc(fake.detach()))
         opt_d.zero_grad(set_to_none=True)
         loss_d.backward()
         opt_d.step()
         loss_g = 0.5 * ((disc(fake) - 1) ** 2).mean()
+        if diversity_weight > 0:
+            other = torch.randn_like(noise)
+            # Yaw is left out: a generator can spread its yaw alone and keep one height and pitch.
+            spread = (gen.unit_parameters(params) - gen.unit_parameters(gen.parameters_of(joints, other)))[:, 2:]
+            spread = spread.abs().mean()
+            loss_g = loss_g + diversity_weight * (noise - other).abs().mean() / (spread + 1e-5)
         opt_g.zero_grad(set_to_none=True)
         loss_g.backward()
         opt_g.step()

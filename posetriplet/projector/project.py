@@ -95,7 +95,7 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
             FrameWindows(ray_slopes(real_2d, source), real_2d.lengths, config.window, seed=[config.seed, 14]),
             config.window, config.gan_steps, config.gan_batch_size, config.gan_lr, config.gan_channels,
             config.noise_dim, config.bounds, seed=config.seed, device=device, progress=progress,
-            num_threads=config.gan_threads)
+            num_threads=config.gan_threads, diversity_weight=config.gan_diversity_weight)
         generator = gan.generator.cpu()
         info["gan_history"] = gan.history
 

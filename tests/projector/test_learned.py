@@ -76,3 +76,24 @@ def test_gan_moves_the_cameras_towards_the_real_2d(demo):
     after = mean_distance(result.generator)
     assert after > before + 2.0, (before, after)  # measured: 8.0 -> 11.2 m
     assert len(result.history) >= 3 and all(np.isfinite([h["loss_d"], h["loss_g"]]).all() for h in result.history)
+
+
+def test_mode_seeking_term_keeps_the_generator_using_its_noise(demo):
+    """The same windows with different noise: without the term the cameras collapse towards one
+    viewpoint per window; with it they keep a spread."""
+    real = view_motion(demo, CameraSampler(seed=0), 1, keep_3d=False)
+    probe = torch.as_tensor(windows_of(demo, count=128, seed=5), dtype=torch.float32)
+
+    def noise_spread(weight):
+        result = train_camera_gan(FrameWindows(demo.frames["joints_3d"], demo.lengths, 16, seed=1),
+                                  FrameWindows(ray_slopes(real), real.lengths, 16, seed=2), 16, steps=60,
+                                  batch_size=16, lr=2e-3, channels=32, noise_dim=4, seed=0, progress=False,
+                                  diversity_weight=weight)
+        gen = result.generator
+        with torch.no_grad():
+            draws = [gen.unit_parameters(gen.parameters_of(probe, torch.randn(len(probe), 4)))[:, 2:] for _ in range(2)]
+        return float((draws[0] - draws[1]).abs().mean())
+
+    torch.manual_seed(0)
+    without, with_term = noise_spread(0.0), noise_spread(0.05)  # measured: 0.016 -> 0.142
+    assert with_term > 2 * without, (without, with_term)
