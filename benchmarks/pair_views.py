@@ -65,8 +65,8 @@ def view_spread(path) -> dict:
     rotation, translation = pairs.sequences["camera_rotation"], pairs.sequences["camera_translation"]
     centre = -np.einsum("nji,nj->ni", rotation, translation)
     down = np.degrees(np.arcsin(np.clip(-rotation[:, 2, 2], -1, 1)))
-    seq = np.repeat(np.arange(len(pairs)), pairs.lengths)
-    root = np.stack([pairs.frames["joints_3d"][seq == i, 0].mean(0) for i in range(len(pairs))])
+    starts = np.concatenate([[0], np.cumsum(pairs.lengths)[:-1]])
+    root = np.add.reduceat(pairs.frames["joints_3d"][:, 0], starts, axis=0) / np.asarray(pairs.lengths)[:, None]
     distance = np.linalg.norm((centre - root)[:, :2], axis=1)
     learned = np.array(["/gan" in n for n in pairs.names])
     out = {}

@@ -83,13 +83,13 @@ class CameraGenerator(nn.Module):
         }
 
     def unit_parameters(self, p: dict[str, torch.Tensor]) -> torch.Tensor:
-        """``(B, 7)``: each camera parameter of :meth:`parameters_of` rescaled to its range
-        (yaw as cos / sin halves, the rest to [0, 1]), so that differences are comparable."""
+        """``(B, 5)``: the distance, heights, pitch and roll of :meth:`parameters_of`, each
+        rescaled from its range to [0, 1], so that differences are comparable. The yaw is left
+        out: a generator can spread its yaw alone and keep one height and pitch."""
         b = self.bounds
         span = lambda r: max(r[1] - r[0], 1e-6)  # noqa: E731
         pitch, roll = math.radians(b.pitch_deg), math.radians(b.roll_deg)
         return torch.stack([
-            0.5 * torch.cos(p["yaw"]), 0.5 * torch.sin(p["yaw"]),
             (p["distance"] - b.distance[0]) / span(b.distance),
             (p["height"] - b.height[0]) / span(b.height),
             (p["target_height"] - b.target_height[0]) / span(b.target_height),
@@ -182,9 +182,8 @@ def train_camera_gan(motion_windows, real_windows, window: int, steps: int, batc
             enough that one thread wins on a shared machine.
         diversity_weight: weight of a mode-seeking term (Mao et al., CVPR 2019): two noise
             draws for the same window, the generator penalised by ``|z1 - z2| / |u1 - u2|``
-            (``u``: :meth:`CameraGenerator.unit_parameters` but the yaw: distance, heights,
-            pitch, roll), so that it keeps using its noise instead of collapsing to one
-            viewpoint. 0: off.
+            (``u``: :meth:`CameraGenerator.unit_parameters`: distance, heights, pitch, roll),
+            so that it keeps using its noise instead of collapsing to one viewpoint. 0: off.
     """
     from ..estimator.threads import torch_threads
 
@@ -216,9 +215,7 @@ def _train_gan(motion_windows, real_windows, window, steps, batch_size, lr, chan
         loss_g = 0.5 * ((disc(fake) - 1) ** 2).mean()
         if diversity_weight > 0:
             other = torch.randn_like(noise)
-            # Yaw is left out: a generator can spread its yaw alone and keep one height and pitch.
-            spread = (gen.unit_parameters(params) - gen.unit_parameters(gen.parameters_of(joints, other)))[:, 2:]
-            spread = spread.abs().mean()
+            spread = (gen.unit_parameters(params) - gen.unit_parameters(gen.parameters_of(joints, other))).abs().mean()
             loss_g = loss_g + diversity_weight * (noise - other).abs().mean() / (spread + 1e-5)
         opt_g.zero_grad(set_to_none=True)
         loss_g.backward()

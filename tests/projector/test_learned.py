@@ -91,7 +91,7 @@ def test_mode_seeking_term_keeps_the_generator_using_its_noise(demo):
                                   diversity_weight=weight)
         gen = result.generator
         with torch.no_grad():
-            draws = [gen.unit_parameters(gen.parameters_of(probe, torch.randn(len(probe), 4)))[:, 2:] for _ in range(2)]
+            draws = [gen.unit_parameters(gen.parameters_of(probe, torch.randn(len(probe), 4))) for _ in range(2)]
         return float((draws[0] - draws[1]).abs().mean())
 
     torch.manual_seed(0)
