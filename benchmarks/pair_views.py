@@ -3,6 +3,12 @@ views per sequence), measured by re-projecting a finished demo run's motion and 
 
     python benchmarks/pair_views.py ARTIFACTS OUT_DIR --round 1 --variants '{"learned_fraction": 0}' '{"gan_steps": 200}'
         [--train '{"seed": 1}']   (train settings for every variant: e.g. the estimator's seed)
+        [--motion data/train_3d_hidden.zarr]   (the motion to project, under ARTIFACTS; default
+                                                 round_K/imitated.zarr)
+
+``--motion data/train_3d_hidden.zarr`` projects the unlabeled clips' hidden 3D instead of the
+round's imitated estimates: a diagnosis only (what the round would reach were its estimates
+perfect), never a way to train a model anything uses.
 
 Each variant is a JSON object of ``project`` settings merged over the default profile. For
 round 1, ``project_r1`` is redone on the run's ``round_1/imitated.zarr`` with those settings and
@@ -35,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def run(job) -> dict:
-    artifacts, out, round_, settings, train = job
+    artifacts, out, round_, settings, train, motion = job
     import torch
     from input_noise import retrain_and_score
 
@@ -44,13 +50,13 @@ def run(job) -> dict:
 
     torch.set_num_threads(1)
     config = load_config("default", {"project": settings, "train": train})
-    tag = hashlib.sha1(json.dumps([settings, train], sort_keys=True).encode()).hexdigest()[:8]
+    tag = hashlib.sha1(json.dumps([settings, train] + ([motion] if motion else []), sort_keys=True).encode()).hexdigest()[:8]
     pairs = out / f"pairs_r{round_}_{tag}.zarr"
-    project_files(artifacts / f"round_{round_}" / "imitated.zarr", artifacts / "data" / "train_2d.zarr", pairs,
+    project_files(artifacts / (motion or f"round_{round_}/imitated.zarr"), artifacts / "data" / "train_2d.zarr", pairs,
                   config, round=round_, info_out=out / f"pairs_r{round_}_{tag}.json", progress=False)
     stores = [artifacts / "round_0" / "pairs.zarr", pairs] if round_ else [pairs]
     return retrain_and_score(stores, out / f"r{round_}_{tag}.pt", config, artifacts, round_,
-                             {"round": round_, "project": settings, "train": train, "views": view_spread(pairs)})
+                             {"round": round_, "project": settings, "train": train, **({"motion": motion} if motion else {}), "views": view_spread(pairs)})
 
 
 def view_spread(path) -> dict:
@@ -86,6 +92,7 @@ def main():
     parser.add_argument("--variants", nargs="+", default=["{}"], help="JSON objects of project settings")
     parser.add_argument("--train", default="{}",
                         help="JSON of train settings for every variant, e.g. '{\"seed\": 1}' (the spread of a retraining)")
+    parser.add_argument("--motion", help="motion store to project, relative to ARTIFACTS (default round_K/imitated.zarr)")
     args = parser.parse_args()
     try:
         variants = [json.loads(v) for v in args.variants]
@@ -100,7 +107,7 @@ def main():
     if not all(isinstance(v, dict) for v in variants):
         sys.exit("--variants: each must be a JSON object of project settings, e.g. '{\"learned_fraction\": 0}'")
     artifacts, out = args.artifacts.resolve(), args.out.resolve()
-    needed = [f"round_{args.round}/imitated.zarr", "data/train_2d.zarr", "data/train_3d_hidden.zarr", "data/test.zarr"]
+    needed = [args.motion or f"round_{args.round}/imitated.zarr", "data/train_2d.zarr", "data/train_3d_hidden.zarr", "data/test.zarr"]
     if args.round:
         needed += ["round_0/pairs.zarr", "round_0/estimator.pt"]
     for path in needed:
@@ -108,7 +115,7 @@ def main():
             sys.exit(f"{artifacts / path}: missing; run `make demo` first (rounds 0 and 1)")
     out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(run, [(artifacts, out, args.round, v, train) for v in variants]))
+        results = list(pool.map(run, [(artifacts, out, args.round, v, train, args.motion) for v in variants]))
     print(json.dumps({"artifacts": str(artifacts), "results": results}))
 
 
