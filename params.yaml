@@ -4,7 +4,7 @@ profile: default
 # The round graph's shape (after changing it, run `python -m pipeline write`):
 # dual-loop rounds (round 0 bootstraps from procedural motion), the first round the
 # hallucinator joins (the paper: 2), and which rounds' pairs each round's estimator trains
-# on (all: every round so far; current: its own).
+# on (all: every round so far; current: its own; first+current: round 0's and its own).
 rounds: 4
 hallucinate_from: 2
 train_on: all

@@ -53,12 +53,15 @@ def scores(model: Path, artifacts: Path, config) -> dict:
             "test_p1": test["mpjpe"], "test_p2": test["pa_mpjpe"]}
 
 
-def retrain_and_score(pairs: list[Path], model: Path, config, artifacts: Path, round_: int, label: dict) -> dict:
-    """Train as ``train_r<round_>`` trains on ``pairs`` (round 1: warm-started from the run's P0;
-    the real 2D's self-supervised terms), score it (:func:`scores`), print and return the row."""
+def retrain_and_score(pairs: list[Path], model: Path, config, artifacts: Path, round_: int, label: dict,
+                      init: Path | None = None) -> dict:
+    """Train as ``train_r<round_>`` trains on ``pairs`` (round k >= 1: warm-started from the run's
+    P(k-1), or from ``init``; the real 2D's self-supervised terms), score it (:func:`scores`),
+    print and return the row."""
     from posetriplet.estimator.jobs import train_files
 
-    init = artifacts / "round_0" / "estimator.pt" if round_ else None
+    if init is None and round_:
+        init = artifacts / f"round_{round_ - 1}" / "estimator.pt"
     start = time.perf_counter()
     train_files(pairs, model, config, init=init, unlabeled_path=artifacts / "data" / "train_2d.zarr",
                 round=round_, progress=False)

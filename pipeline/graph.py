@@ -73,6 +73,10 @@ HALLUCINATOR_CODE = ("posetriplet/hallucinator",)
 EVALUATION_CODE = ("posetriplet/evaluation.py", "posetriplet/metrics.py")
 
 
+TRAIN_ON = ("all", "current", "first+current")
+"""Which rounds' pairs a round's estimator may train on (``Layout.train_on``)."""
+
+
 @dataclass(frozen=True)
 class Layout:
     """The round graph's shape (``params.yaml``): how many rounds, from which round the
@@ -81,7 +85,9 @@ class Layout:
     rounds: int = 4
     hallucinate_from: int = 2
     train_on: str = "all"
-    """``all``: the pairs of every round so far; ``current``: the round's own."""
+    """``all``: the pairs of every round so far; ``current``: the round's own;
+    ``first+current``: round 0's procedural pairs and the round's own (the earlier rounds'
+    pairs, made from worse estimates, left out)."""
     ablation: bool = True
     """Also train the first hallucinating round's estimator without the hallucinated pairs
     and score it (the table's ablation row)."""
@@ -101,8 +107,8 @@ class Layout:
     def __post_init__(self):
         if self.rounds < 1:
             raise ValueError(f"the pipeline needs at least one round, got {self.rounds}")
-        if self.train_on not in ("all", "current"):
-            raise ValueError(f"train_on must be 'all' or 'current', got {self.train_on!r}")
+        if self.train_on not in TRAIN_ON:
+            raise ValueError(f"train_on must be one of {', '.join(TRAIN_ON)}, got {self.train_on!r}")
         if self.train_processes < 1:
             raise ValueError(f"train_processes must be at least 1, got {self.train_processes}")
 
@@ -208,7 +214,7 @@ def round_stages(k: int, layout: Layout = Layout()) -> list[Stage]:
     if hallucinating:
         out.append(project_stage(f"project_hallucinated_r{k}", k, paths.reimitated(k), paths.hallucinated_pairs(k),
                                  paths.project_hallucinated_info(k)))
-    rounds = range(k + 1) if layout.train_on == "all" else (k,)
+    rounds = {"all": range(k + 1), "current": (k,), "first+current": sorted({0, k})}[layout.train_on]
     imitated_pairs = tuple(str(paths.pairs(j)) for j in rounds)
     hallucinated_pairs = tuple(str(paths.hallucinated_pairs(j)) for j in rounds
                                if j >= 1 and j >= layout.hallucinate_from)

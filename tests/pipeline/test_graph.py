@@ -66,6 +66,12 @@ def test_rounds_follow_the_layout():
     current = {s.name: s for s in graph.stages(graph.Layout(rounds=2, hallucinate_from=1, train_on="current"))}
     assert current["train_r1"].args["pairs"].split() == [str(paths.pairs(1)), str(paths.hallucinated_pairs(1))]
     assert "hallucinate_r1" in current
+    # Round 0's procedural pairs and the round's own; the earlier rounds' left out.
+    first = {s.name: s for s in graph.stages(graph.Layout(rounds=4, hallucinate_from=2, train_on="first+current"))}
+    assert first["train_r3"].args["pairs"].split() == [str(paths.pairs(0)), str(paths.pairs(3)),
+                                                       str(paths.hallucinated_pairs(3))]
+    assert first["train_r1"].args["pairs"].split() == [str(paths.pairs(0)), str(paths.pairs(1))]
+    assert first["train_r0"].args["pairs"].split() == [str(paths.pairs(0))]
 
 
 def test_bad_layouts_are_refused():
