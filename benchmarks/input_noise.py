@@ -53,15 +53,24 @@ def scores(model: Path, artifacts: Path, config) -> dict:
             "test_p1": test["mpjpe"], "test_p2": test["pa_mpjpe"]}
 
 
-def retrain_and_score(pairs: list[Path], model: Path, config, artifacts: Path, round_: int, label: dict,
-                      init: Path | None = None) -> dict:
+def train_settings(text: str) -> dict:
+    """The ``--train`` option of the retraining benchmarks: a JSON object of ``train`` settings
+    for every variant (e.g. ``'{"seed": 1}'``); exits with a one-line error otherwise."""
+    try:
+        train = json.loads(text)
+    except json.JSONDecodeError as e:
+        sys.exit(f"--train: not JSON ({e})")
+    if not isinstance(train, dict):
+        sys.exit("--train: must be a JSON object of train settings, e.g. '{\"seed\": 1}'")
+    return train
+
+
+def retrain_and_score(pairs: list[Path], model: Path, config, artifacts: Path, round_: int, label: dict) -> dict:
     """Train as ``train_r<round_>`` trains on ``pairs`` (round k >= 1: warm-started from the run's
-    P(k-1), or from ``init``; the real 2D's self-supervised terms), score it (:func:`scores`),
-    print and return the row."""
+    P(k-1); the real 2D's self-supervised terms), score it (:func:`scores`), print and return the row."""
     from posetriplet.estimator.jobs import train_files
 
-    if init is None and round_:
-        init = artifacts / f"round_{round_ - 1}" / "estimator.pt"
+    init = artifacts / f"round_{round_ - 1}" / "estimator.pt" if round_ else None
     start = time.perf_counter()
     train_files(pairs, model, config, init=init, unlabeled_path=artifacts / "data" / "train_2d.zarr",
                 round=round_, progress=False)

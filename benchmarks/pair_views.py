@@ -39,6 +39,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from input_noise import train_settings  # noqa: E402
+
 
 def run(job) -> dict:
     artifacts, out, round_, settings, train, motion = job
@@ -98,12 +100,7 @@ def main():
         variants = [json.loads(v) for v in args.variants]
     except json.JSONDecodeError as e:
         sys.exit(f"--variants: not JSON ({e})")
-    try:
-        train = json.loads(args.train)
-    except json.JSONDecodeError as e:
-        sys.exit(f"--train: not JSON ({e})")
-    if not isinstance(train, dict):
-        sys.exit("--train: must be a JSON object of train settings, e.g. '{\"seed\": 1}'")
+    train = train_settings(args.train)
     if not all(isinstance(v, dict) for v in variants):
         sys.exit("--variants: each must be a JSON object of project settings, e.g. '{\"learned_fraction\": 0}'")
     artifacts, out = args.artifacts.resolve(), args.out.resolve()

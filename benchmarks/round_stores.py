@@ -1,7 +1,7 @@
 """Which rounds' pairs a round's estimator trains on, measured by retraining one round of a
 finished demo run.
 
-    python benchmarks/round_stores.py ARTIFACTS OUT_DIR --round 2 [--variants all first+current current]
+    python benchmarks/round_stores.py ARTIFACTS OUT_DIR --round 2 [--variants all current first+current]
         [--train '{"seed": 1}']   (train settings for every variant: e.g. the estimator's seed)
 
 Round K (>= 2) is retrained as ``train_rK`` trains (warm-started from the run's P(K-1), the real
@@ -33,16 +33,18 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-VARIANTS = ("all", "first+current", "current")
+from input_noise import train_settings  # noqa: E402
+
+from pipeline.graph import TRAIN_ON  # noqa: E402
 
 
 def stores(artifacts: Path, round_: int, variant: str) -> list[Path]:
-    """The pair stores of a variant, in the order ``pipeline/graph.py`` gives ``train_rK``
-    (imitated pairs by round, then hallucinated pairs by round)."""
-    rounds = {"all": range(round_ + 1), "first+current": (0, round_), "current": (round_,)}[variant]
-    imitated = [artifacts / f"round_{k}" / "pairs.zarr" for k in rounds]
-    hallucinated = [artifacts / f"round_{k}" / "pairs_hallucinated.zarr" for k in rounds]
-    return imitated + [p for p in hallucinated if p.exists()]
+    """The pair stores ``train_rK`` trains on with ``train_on: variant`` (from the round graph
+    itself, ``pipeline/graph.py``), under ``artifacts``."""
+    from pipeline import graph, paths
+
+    stage = next(s for s in graph.round_stages(round_, graph.Layout(train_on=variant)) if s.name == f"train_r{round_}")
+    return [artifacts / Path(p).relative_to(paths.ARTIFACTS) for p in stage.args["pairs"].split()]
 
 
 def run(job) -> dict:
@@ -66,15 +68,10 @@ def main():
     parser.add_argument("artifacts", type=Path)
     parser.add_argument("out", type=Path)
     parser.add_argument("--round", type=int, default=2)
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--variants", nargs="+", default=list(TRAIN_ON), choices=TRAIN_ON)
     parser.add_argument("--train", default="{}", help="JSON of train settings for every variant, e.g. '{\"seed\": 1}'")
     args = parser.parse_args()
-    try:
-        train = json.loads(args.train)
-    except json.JSONDecodeError as e:
-        sys.exit(f"--train: not JSON ({e})")
-    if not isinstance(train, dict):
-        sys.exit("--train: must be a JSON object of train settings, e.g. '{\"seed\": 1}'")
+    train = train_settings(args.train)
     if args.round < 2:
         sys.exit("--round: must be 2 or later (round 1 has only round 0's pairs before it)")
     artifacts, out = args.artifacts.resolve(), args.out.resolve()
