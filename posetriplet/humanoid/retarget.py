@@ -1,6 +1,6 @@
 """Retargeting: world-frame H36M-17 joint positions <-> humanoid ``qpos``.
 
-The solver is analytic and vectorised over frames (no iterations):
+The solver is analytic and vectorised over frames, with a pass in time for continuity:
 
 - rigid groups get the rotation that best maps their rest-pose points onto the observed
   ones (weighted Kabsch): the pelvis (hips, spine), the upper trunk (thorax, shoulders
@@ -8,14 +8,17 @@ The solver is analytic and vectorised over frames (no iterations):
   head (neck_nose, head, seen from the thorax);
 - a limb (thigh + shin, upper arm + forearm) gets the frame whose long axis is the
   upper bone and whose hinge axis is normal to the plane of the two bones, so the 1-DoF
-  knee/elbow reproduces the lower bone exactly; on a straight limb the plane is
-  undefined and the parent's lateral axis is used, which costs nothing in position;
+  knee/elbow reproduces the lower bone exactly; on a nearly straight limb the plane says
+  little, and the hinge axis keeps to the previous frame's side (the twist no joint
+  position shows is held, instead of flipping by half a turn);
 - feet are unobserved (the ankle is a leaf of H36M-17): the ankle angles keep the sole
   level with the ground, within the ankle's range;
 - relative rotations become hinge angles by intrinsic Euler decomposition in each body's
   hinge order; of the two Euler triples of a rotation (up to turns) the one inside the
   joint range is taken, the closest to the previous frame on ties, and what is still
   outside is clamped (counted in the report: it is how "impossible" poses are repaired).
+  Where the angles would still jump (a rotation passing near gimbal lock), a regularised
+  solve spreads the swing over frames at a rotation error of at most ``EULER_MAX_ERROR``.
 
 On the demo mocap, retarget -> forward kinematics reproduces the joints to 0.55 mm MPJPE
 at about 0.2 ms per frame (``benchmarks/retarget.py``); a numerical IK with ``mink``
@@ -29,6 +32,7 @@ teleports, wrong units, non-finite values), raising :class:`InputError` with one
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -87,13 +91,21 @@ def kabsch(rest_vectors: np.ndarray, observed: np.ndarray, weights=None) -> np.n
     return (u * d[:, None, :]) @ vt
 
 
+#: Weight of the previous frame's hinge axis beside the bend's normal (of length sin(bend)):
+#: below a bend of about this many radians the twist of a straight limb, which no joint
+#: position shows, is held where it was instead of spinning with the noise of the bend.
+LIMB_AXIS_MEMORY = 0.02
+
+
 def _limb_frame(upper, lower, fallback, cross_sign):
     """Frame ``(T, 3, 3)`` of an upper limb segment and the signed hinge angle ``(T,)``.
 
     Body z points from the distal joint to the proximal one (``-upper``); body y is the
-    hinge axis (``cross_sign`` = +1 knee: axis +y; -1 elbow: axis -y), chosen on the side
-    of ``fallback`` so that a hyperextended limb gets a small negative angle instead of a
-    half-turn of twist.
+    hinge axis (``cross_sign`` = +1 knee: axis +y; -1 elbow: axis -y). On a nearly straight
+    limb the bend's plane says little, so the axis keeps to the side of the previous frame's
+    (of ``fallback`` on the first frame) and a hyperextended limb gets a small negative angle
+    instead of a half-turn of twist; the choice by the parent's lateral axis alone flipped
+    the twist by about pi whenever the bend's plane crossed it (demo mocap: punch, dance).
     """
     a, b = _unit(upper), _unit(lower)
     cross = np.cross(a, b)
@@ -103,9 +115,21 @@ def _limb_frame(upper, lower, fallback, cross_sign):
     # Hyperextension (a small negative angle) only where the limb is nearly straight;
     # otherwise the bend is a flexion whatever the side, and the twist follows it.
     nearly_straight = np.sum(a * b, -1) > np.cos(np.deg2rad(15.0))
-    side = np.where((np.sum(n * f, -1) < 0) & nearly_straight, -1.0, 1.0)
-    y = _unit(side[:, None] * n + 1e-3 * f)
-    y = _unit(y - np.sum(y * a, -1, keepdims=True) * a)
+    side = np.ones(len(a))
+    y = np.empty_like(a)
+    reference = f[0]
+    for t in range(len(a)):
+        if nearly_straight[t] and np.dot(n[t], reference) < 0:
+            side[t] = -1.0
+        axis = side[t] * n[t] + LIMB_AXIS_MEMORY * reference
+        axis = axis - np.dot(axis, a[t]) * a[t]
+        norm = np.linalg.norm(axis)
+        y[t] = axis / norm if norm > 1e-12 else f[t]
+        # The next frame's reference: this axis carried onto the next upper bone.
+        if t + 1 < len(a):
+            carried = y[t] - np.dot(y[t], a[t + 1]) * a[t + 1]
+            norm = np.linalg.norm(carried)
+            reference = carried / norm if norm > 1e-6 else f[t + 1]
     z = -a
     x = np.cross(y, z)
     angle = np.arctan2(side * np.linalg.norm(cross, axis=-1), np.sum(a * b, -1))
@@ -116,14 +140,72 @@ def _wrap(angle, centre):
     return (angle - centre + np.pi) % (2 * np.pi) - np.pi + centre
 
 
+#: A 3-hinge joint's step between frames beyond which the analytic angles are replaced by a
+#: regularised solve (rad per frame); beneath it, the exact angles are kept.
+EULER_MAX_STEP = 0.3
+#: Weight of the step against the rotation's residual in that solve (rad^2 per rad^2).
+EULER_SMOOTHNESS = 0.01
+#: The regularised solve is kept only where its rotation is within this angle (rad) of the
+#: exact one; beyond it the exact angles stand, swing and all.
+EULER_MAX_ERROR = 0.1
+#: Gauss-Newton iterations of that solve (8 and 20 gave the same angles on the demo mocap).
+EULER_ITERATIONS = 8
+
+
+def _axis_matrix(axis: str, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    if axis == "x":
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    if axis == "y":
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _smooth_euler_step(target: np.ndarray, previous: np.ndarray, order: str, lo: np.ndarray,
+                       hi: np.ndarray) -> tuple[np.ndarray, float]:
+    """Angles near ``previous`` whose rotation is near ``target``: Gauss-Newton on
+    ``|log(R(q)^T target)|^2 + EULER_SMOOTHNESS |q - previous|^2``, kept in range.
+
+    Near gimbal lock (the middle angle at +-pi/2) the exact angles swing the outer two by up
+    to pi within a frame for a small change of rotation; a servo chasing that swing flails.
+    The penalty spreads the swing over frames at a rotation error of a few degrees.
+    """
+    unit = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+
+    def rotations(angles):
+        return [_axis_matrix(axis, angle) for axis, angle in zip(order, angles)]
+
+    def residual_of(m):
+        return Rotation.from_matrix((m[0] @ m[1] @ m[2]).T @ target).as_rotvec()
+
+    q = previous.copy()
+    for _ in range(EULER_ITERATIONS):
+        m = rotations(q)
+        # Body-frame angular velocity per unit change of each angle.
+        jac = np.stack([(m[1] @ m[2]).T @ unit[order[0]], m[2].T @ unit[order[1]], unit[order[2]]], axis=1)
+        lhs = jac.T @ jac + EULER_SMOOTHNESS * np.eye(3)
+        rhs = jac.T @ residual_of(m) - EULER_SMOOTHNESS * (q - previous)
+        q = np.clip(q + np.linalg.solve(lhs, rhs), lo, hi)
+    residual = residual_of(rotations(q))
+    return q, float(np.linalg.norm(residual))
+
+
 def _euler(rel: np.ndarray, order: str, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Intrinsic Euler angles ``(T, 3)`` of relative rotations in hinge ``order``.
 
     A rotation has two Euler triples, ``(a, b, c)`` and ``(a + pi, pi - b, c + pi)``, each
     up to turns: per frame, the one that fits the joint range ``[lo, hi]`` best is taken,
-    ties broken by closeness to the previous frame (so trajectories stay continuous).
+    ties broken by closeness to the previous frame (so trajectories stay continuous). Where
+    even that one is more than ``EULER_MAX_STEP`` from the previous frame's angles (a
+    rotation passing near gimbal lock, or one triple leaving the range), the angles come
+    from :func:`_smooth_euler_step` instead: on the demo mocap 3.4 % of frames had a hinge
+    step over 1 rad (30 rad/s), all of them such swings, none of them in the joint positions.
     """
-    first = Rotation.from_matrix(rel).as_euler(order.upper())
+    with warnings.catch_warnings():
+        # At the lock scipy sets the third angle to zero and says so; the loop below
+        # replaces such angles by continuous ones.
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        first = Rotation.from_matrix(rel).as_euler(order.upper())
     second = first + np.array([np.pi, 0.0, np.pi])
     second[:, 1] = np.pi - first[:, 1]
     centre = 0.5 * (lo + hi)
@@ -132,10 +214,19 @@ def _euler(rel: np.ndarray, order: str, lo: np.ndarray, hi: np.ndarray) -> np.nd
     out = np.empty_like(first)
     prev = None
     for t in range(len(first)):
-        cost = violation[t].copy()
+        options, cost = cands[t], violation[t].copy()
         if prev is not None:
-            cost = cost + 1e-3 * np.sum(np.abs(cands[t] - prev), axis=-1)
-        prev = cands[t, int(np.argmin(cost))]
+            # A hinge is not periodic: of the same angle up to turns, the turn nearest the
+            # previous frame's (within the range) is the continuous one.
+            turned = options + 2 * np.pi * np.round((prev - options) / (2 * np.pi))
+            options = np.where((turned >= lo) & (turned <= hi), turned, options)
+            cost = cost + 1e-3 * np.sum(np.abs(options - prev), axis=-1)
+        chosen = options[int(np.argmin(cost))]
+        if prev is not None and np.max(np.abs(chosen - prev)) > EULER_MAX_STEP:
+            smooth, error = _smooth_euler_step(rel[t], prev, order, lo, hi)
+            if error <= EULER_MAX_ERROR:
+                chosen = smooth
+        prev = chosen
         out[t] = prev
     return out
 

@@ -4,6 +4,7 @@ from scipy.spatial.transform import Rotation
 
 from posetriplet import skeleton
 from posetriplet.errors import InputError
+from posetriplet.humanoid import retarget as retarget_module
 from posetriplet.humanoid.retarget import (SanitizeLimits, mpjpe, reference_from_joints,
                                            references_from_motion_set, resample, retarget,
                                            sanitize_joints)
@@ -52,6 +53,53 @@ def test_impossible_pose_is_clamped(humanoid, demo):
     assert report["clamped"] > 0
     i = humanoid.hinge_names.index("r_shin_y")
     assert np.all(qpos[:, 7 + i] >= humanoid.hinge_range[i, 0] - 1e-12)
+
+
+def _largest_hinge_step(qpos: np.ndarray) -> float:
+    return float(np.abs(np.diff(qpos[:, 7:], axis=0)).max())
+
+
+@pytest.mark.parametrize("clip", ["cartwheel", "punch"])
+def test_joint_angles_do_not_swing_where_the_joints_do_not(humanoid, demo, clip):
+    # Arms raised through gimbal lock and elbows through straight: the previous solver's
+    # shoulder angles turned by half a turn in a frame here (3.24 and 3.16 rad) while the
+    # joint positions moved a few centimetres; a servo chasing that flails the arm.
+    ref = reference_from_joints(*demo[clip], humanoid, 30.0, clip)
+    assert _largest_hinge_step(ref.qpos) < 1.5
+    assert ref.report["retarget_mpjpe"] < 0.005
+
+
+def test_euler_angles_near_gimbal_lock_are_spread_over_frames():
+    # A rotation passing 0.02 rad from the yxz order's lock (middle angle pi/2), turning
+    # 0.05 rad a frame: its exact angles swing 1.2 rad in one frame.
+    t = np.linspace(0.0, 1.0, 31)
+    path = Rotation.from_euler("X", np.pi / 2) * Rotation.from_rotvec(
+        np.stack([np.full_like(t, 0.02), 1.5 * (t - 0.5), 0.75 * (t - 0.5)], axis=1))
+    exact = np.unwrap(path.as_euler("YXZ"), axis=0)
+    assert np.abs(np.diff(exact, axis=0)).max() > 1.0
+    wide = np.full(3, 8.0)
+    angles = retarget_module._euler(path.as_matrix(), "yxz", -wide, wide)
+    assert np.abs(np.diff(angles, axis=0)).max() < 0.35
+    solved = Rotation.from_euler("YXZ", angles)
+    assert np.max((solved.inv() * path).magnitude()) <= retarget_module.EULER_MAX_ERROR
+
+
+def test_a_straight_limb_keeps_its_twist():
+    # A limb bent 5 degrees whose bend axis sits across the parent's lateral axis, tilting to
+    # either side of it from frame to frame: the twist must not flip with the tilt.
+    frames = 20
+    upper = np.tile([1.0, 0.0, 0.0], (frames, 1))
+    tilt = np.where(np.arange(frames) % 2 == 0, 0.05, -0.05)
+    axis = np.stack([np.zeros(frames), tilt, np.ones(frames)], axis=1)
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    lower = Rotation.from_rotvec(np.deg2rad(5.0) * axis).apply(upper)
+    lateral = np.tile([0.0, 1.0, 0.0], (frames, 1))
+    frame, angle = retarget_module._limb_frame(upper, lower, lateral, +1.0)
+    hinge_axis = frame[:, :, 1]
+    assert np.min(np.sum(hinge_axis[1:] * hinge_axis[:-1], axis=1)) > 0.9
+    # The lower bone still lies where it was (a flipped twist would mirror it, 0.17 away).
+    bent = frame @ Rotation.from_rotvec(np.outer(angle, [0.0, 1.0, 0.0])).as_matrix()
+    assert np.abs(bent @ np.array([0.0, 0.0, -1.0]) - lower).max() < 0.03
 
 
 def test_resample(demo):

@@ -17,8 +17,9 @@ from posetriplet.imitator.ppo import train_ppo
 from posetriplet.imitator.rollout import policy_of, rollout_references
 
 HELD_OUT = ("walker_turn_right1", "punch", "dance_b")
-#: PPO frames of the test: about a minute on the 2-core machine.
-FRAMES = 61_440
+#: PPO frames of the test: about a minute on the 2-core machine (at 61,440 the policy gained only
+#: 0.977x over the controller once the retargeting was made continuous; docs/imitator.md).
+FRAMES = 122_880
 
 
 def _references(demo, humanoid, names):
