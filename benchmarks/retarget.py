@@ -8,7 +8,13 @@ and against the clean one. Also the time per frame of the retargeting alone and 
 retargeting + velocities + FK (the whole ``reference_from_joints`` minus sanitising).
 The humanoid is built from proportions fitted to the data (``Humanoid.from_motion``).
 
-    python benchmarks/retarget.py [--noise 0.02] [--mink]
+Continuity: each clip resampled to the imitator's 30 Hz as ``reference_from_joints`` does,
+the largest step of any hinge angle between frames and the frames with a step over
+``--step`` rad (a servo cannot follow 30 rad/s; the joint positions seldom move that fast).
+``--stores`` counts the same over the sequences of motion stores (``joints_3d``, e.g. a
+run's ``artifacts/round_1/estimated.zarr``).
+
+    python benchmarks/retarget.py [--noise 0.02] [--mink] [--stores STORE ...]
 
 ``--mink`` also runs a numerical IK with ``mink`` (differential IK, QP per iteration,
 joint limits; not a project dependency: install it elsewhere and put it on PYTHONPATH)
@@ -29,7 +35,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 import numpy as np  # noqa: E402
 
 from posetriplet.humanoid import Humanoid  # noqa: E402
-from posetriplet.humanoid.retarget import retarget  # noqa: E402
+from posetriplet.humanoid.retarget import reference_from_joints, references_from_motion_set, retarget  # noqa: E402
 
 
 def mink_retarget(humanoid, joints, iterations=30, tolerance=1e-4):
@@ -64,6 +70,11 @@ def mink_retarget(humanoid, joints, iterations=30, tolerance=1e-4):
     return out, iters / len(joints)
 
 
+def _hinge_steps(qpos: np.ndarray) -> np.ndarray:
+    """Largest hinge-angle change per frame step ``(T - 1,)`` of one ``qpos`` sequence."""
+    return np.abs(np.diff(qpos[:, 7:], axis=0)).max(axis=1)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/deepmimic_h36m17.npz")
@@ -71,6 +82,8 @@ def main():
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--mink", action="store_true", help="compare with mink (must be importable)")
     parser.add_argument("--mink-clips", nargs="*", default=["walk", "kick", "dance_a", "cartwheel"])
+    parser.add_argument("--step", type=float, default=1.0, help="a hinge step over this (rad per 30 Hz frame) counts")
+    parser.add_argument("--stores", nargs="*", default=[], help="motion stores whose sequences to count too")
     args = parser.parse_args()
     data = np.load(args.data)
     clips = {str(n): data[n].astype(np.float64) for n in data["clip_names"]}
@@ -97,10 +110,14 @@ def main():
         noisy_vs_clean.append(np.linalg.norm(fk_noisy - joints, axis=-1))
         clamped += report.get("clamped", 0)
         frames += len(joints)
+        steps = _hinge_steps(reference_from_joints(joints, float(data["fps"][list(clips).index(name)]),
+                                                   humanoid, 30.0, name).qpos)
         per_clip[name] = {"mpjpe_mm": round(1000 * float(e.mean()), 3),
                           "max_mm": round(1000 * float(e.max()), 1),
                           "noisy_mpjpe_mm": round(1000 * float(noisy_err[-1].mean()), 1),
-                          "clamped": report.get("clamped", 0)}
+                          "clamped": report.get("clamped", 0),
+                          "largest_hinge_step_rad": round(float(steps.max()), 2),
+                          "frames_over_step": int((steps > args.step).sum()), "steps": len(steps)}
         print(f"{name:22s} {per_clip[name]}")
     cat = np.concatenate
     input_noise = float(np.mean(np.linalg.norm(rng.normal(0.0, args.noise, (100000, 3)), axis=-1)))
@@ -116,8 +133,21 @@ def main():
         "clamped_hinge_values": clamped,
         "retarget_ms_per_frame": round(1000 * float(np.median(solve_times)), 4),
         "retarget_fk_velocity_ms_per_frame": round(1000 * float(np.median(total_times)), 4),
+        "frames_over_step_30hz": sum(v["frames_over_step"] for v in per_clip.values()),
+        "steps_30hz": sum(v["steps"] for v in per_clip.values()),
+        "step_rad": args.step,
         "load_average": os.getloadavg()[0],
     }
+    if args.stores:
+        from posetriplet.store import read_store
+
+        out["stores"] = {}
+        for path in args.stores:
+            refs = references_from_motion_set(read_store(path), humanoid, 30.0, source=path)
+            steps = [_hinge_steps(r.qpos) for r in refs]
+            out["stores"][path] = {"sequences": len(refs), "steps": int(sum(len(s) for s in steps)),
+                                   "frames_over_step": int(sum((s > args.step).sum() for s in steps))}
+            print(f"{path}: {out['stores'][path]}")
     if args.mink:
         try:
             import mink  # noqa: F401

@@ -20,8 +20,10 @@ The solver is analytic and vectorised over frames, with a pass in time for conti
   Where the angles would still jump (a rotation passing near gimbal lock), a regularised
   solve spreads the swing over frames at a rotation error of at most ``EULER_MAX_ERROR``.
 
-On the demo mocap, retarget -> forward kinematics reproduces the joints to 0.55 mm MPJPE
-at about 0.2 ms per frame (``benchmarks/retarget.py``); a numerical IK with ``mink``
+On the demo mocap, retarget -> forward kinematics reproduces the joints to 0.64 mm MPJPE
+(at most 51 mm, in the few frames where continuity costs some rotation) at about 0.3 ms per
+frame (``benchmarks/retarget.py``; without the continuity pass 0.55 mm at 0.12 ms, but 40 of
+1,189 frames at 30 Hz had a hinge step over 1 rad, now 19); a numerical IK with ``mink``
 (differential IK, a QP per iteration) reached about 0.8 mm at about 3 ms per frame on the
 same clips and gets stuck on fast ones, so this closed form was chosen, and it adds no
 dependency.
