@@ -36,6 +36,8 @@ class ProjectConfig:
     later round's estimates); 0: ``cameras_per_sequence``."""
     learned_fraction: float = 0.5
     """Share of the views that use learned (GAN) cameras; 0 = heuristic only (no GAN trained)."""
+    round0_learned_fraction: float | None = None
+    """That share in round 0 (the procedural motion); ``None``: ``learned_fraction``."""
     window: int = 64
     """Frames per learned-camera window (the generator sees one window, regresses one camera)."""
     context: int = 13
@@ -71,7 +73,13 @@ class ProjectConfig:
     """Seed of cameras, GAN training and augmentation."""
 
     def for_round(self, round: int | None) -> "ProjectConfig":
-        """The settings a round projects with (``round0_cameras_per_sequence`` in round 0)."""
-        if round == 0 and self.round0_cameras_per_sequence > 0:
-            return dataclasses.replace(self, cameras_per_sequence=self.round0_cameras_per_sequence)
-        return self
+        """The settings a round projects with (``round0_cameras_per_sequence`` and
+        ``round0_learned_fraction`` in round 0, where set)."""
+        if round != 0:
+            return self
+        config = self
+        if self.round0_cameras_per_sequence > 0:
+            config = dataclasses.replace(config, cameras_per_sequence=self.round0_cameras_per_sequence)
+        if self.round0_learned_fraction is not None:
+            config = dataclasses.replace(config, learned_fraction=self.round0_learned_fraction)
+        return config

@@ -125,7 +125,7 @@ def test_nothing_left_to_project_writes_an_empty_pair_store_that_training_skips(
         train_files([tmp_path / "pairs.zarr"], tmp_path / "x.pt", config, progress=False)
 
 
-def test_round_zero_projects_with_its_own_view_count(tmp_path, clips):
+def test_round_zero_projects_with_its_own_view_count(tmp_path, clips, real_2d):
     import dataclasses
 
     from posetriplet.config import load_config
@@ -143,5 +143,18 @@ def test_round_zero_projects_with_its_own_view_count(tmp_path, clips):
         views[k] = len(pairs)
         assert pairs.attrs["provenance"]["config"]["project"]["cameras_per_sequence"] == (1, 3)[k]
     assert views == {0: len(clips), 1: 3 * len(clips)}
+    # Learned cameras in round 0 only (round0_learned_fraction): round 1 trains no camera GAN.
+    write_store(tmp_path / "real.zarr", real_2d)
+    config = dataclasses.replace(config, project=dataclasses.replace(
+        config.project, cameras_per_sequence=2, round0_cameras_per_sequence=0, learned_fraction=0.0,
+        round0_learned_fraction=0.5))
+    learned = {}
+    for k in (0, 1):
+        result = project_files(tmp_path / "motion.zarr", tmp_path / "real.zarr", tmp_path / f"mixed{k}.zarr", config,
+                               round=k, progress=False)
+        learned[k] = result.info["learned_windows"]
+        settings = read_store(tmp_path / f"mixed{k}.zarr").attrs["provenance"]["config"]["project"]
+        assert settings["learned_fraction"] == (0.5, 0.0)[k]
+    assert learned[0] > 0 and learned[1] == 0
     with pytest.raises(InputError, match="cameras_per_sequence must be at least 1"):
         project_motion(clips, None, dataclasses.replace(config.project, cameras_per_sequence=0), progress=False)
