@@ -41,8 +41,12 @@ train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabel
 # Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,
 # round 1's estimates of the unlabeled 2D were 4.0 mm P1 better against their hidden 3D (rounds
 # 2-3 of the whole loop: 90.9 / 90.7 against 94.9 / 93.7), while round 0 was not helped
-# (docs/coevolution.md, benchmarks/pair_views.py).
-project: {cameras_per_sequence: 8, round0_cameras_per_sequence: 4, learned_fraction: 0.5, gan_steps: 400}
+# (docs/coevolution.md, benchmarks/pair_views.py). Learned (GAN) cameras for half of round 0's
+# views only: from round 1 on the camera GAN collapses to one viewpoint per seed, and heuristic
+# views gave round 1's estimates of the unlabeled 2D 96.4 mm P1 against 106.2 in the whole loop
+# (round 1 retrained over five projector draws on two runs' stores: 3.9 mm better on average).
+project: {cameras_per_sequence: 8, round0_cameras_per_sequence: 4, learned_fraction: 0.0,
+          round0_learned_fraction: 0.5, gan_steps: 400}
 # Hallucinator: a 2-layer width-96 transformer predicting a residual over Hermite
 # interpolation (docs/hallucinator.md); 48 new 4-second sequences per round (re-imitation keeps
 # only sequences without a single termination: of 16 ten-second ones it kept none, measured).

@@ -135,7 +135,8 @@ def test_round_zero_projects_with_its_own_view_count(tmp_path, clips, real_2d):
     write_store(tmp_path / "motion.zarr", clips)
     config = load_config("smoke")
     config = dataclasses.replace(config, project=dataclasses.replace(
-        config.project, cameras_per_sequence=3, round0_cameras_per_sequence=1, learned_fraction=0.0))
+        config.project, cameras_per_sequence=3, round0_cameras_per_sequence=1, learned_fraction=0.0,
+        round0_learned_fraction=None))
     views = {}
     for k in (0, 1):
         project_files(tmp_path / "motion.zarr", None, tmp_path / f"pairs{k}.zarr", config, round=k, progress=False)
