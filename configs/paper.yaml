@@ -16,7 +16,11 @@ imitator:
 # All cores (the paper's sizes are for a GPU or a many-core machine, not a shared laptop).
 estimator: {channels: 1024, filter_widths: [3, 3, 3, 3, 3], num_threads: 0}
 train: {steps: 60000, batch_size: 1024, decay_every: 1000, eval_every: 5000, num_threads: 0}
-project: {cameras_per_sequence: 8, round0_cameras_per_sequence: 0, gan_steps: 5000, window: 81, context: 121, gan_channels: 256}
+# The paper's mix of heuristic and learned cameras in every round (the default profile keeps
+# learned ones for round 0 only: at its budget the camera GAN collapsed to one viewpoint per
+# seed, docs/coevolution.md).
+project: {cameras_per_sequence: 8, round0_cameras_per_sequence: 0, learned_fraction: 0.5,
+          round0_learned_fraction: null, gan_steps: 5000, window: 81, context: 121, gan_channels: 256}
 # The hallucinator at a GPU's scale (the paper generated 490-frame sequences); not measured here.
 hallucinate:
   model: {width: 256, layers: 4, heads: 8, feedforward: 1024}
