@@ -87,6 +87,7 @@ def main():
     args = parser.parse_args()
     data = np.load(args.data)
     clips = {str(n): data[n].astype(np.float64) for n in data["clip_names"]}
+    fps = {str(n): float(f) for n, f in zip(data["clip_names"], data["fps"])}
     humanoid = Humanoid.from_motion(list(clips.values()))
     rng = np.random.default_rng(0)
     per_clip, frames = {}, 0
@@ -110,8 +111,7 @@ def main():
         noisy_vs_clean.append(np.linalg.norm(fk_noisy - joints, axis=-1))
         clamped += report.get("clamped", 0)
         frames += len(joints)
-        steps = _hinge_steps(reference_from_joints(joints, float(data["fps"][list(clips).index(name)]),
-                                                   humanoid, 30.0, name).qpos)
+        steps = _hinge_steps(reference_from_joints(joints, fps[name], humanoid, 30.0, name).qpos)
         per_clip[name] = {"mpjpe_mm": round(1000 * float(e.mean()), 3),
                           "max_mm": round(1000 * float(e.max()), 1),
                           "noisy_mpjpe_mm": round(1000 * float(noisy_err[-1].mean()), 1),

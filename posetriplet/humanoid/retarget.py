@@ -155,6 +155,9 @@ EULER_ITERATIONS = 8
 
 
 def _axis_matrix(axis: str, angle: float) -> np.ndarray:
+    """One hinge's rotation for one scalar angle (``_hinge_matrix`` is its per-frame array
+    form; built through scipy it differs in the last bits, which the measured runs would not
+    reproduce)."""
     c, s = np.cos(angle), np.sin(angle)
     if axis == "x":
         return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -172,7 +175,7 @@ def _smooth_euler_step(target: np.ndarray, previous: np.ndarray, order: str, lo:
     to pi within a frame for a small change of rotation; a servo chasing that swing flails.
     The penalty spreads the swing over frames at a rotation error of a few degrees.
     """
-    unit = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+    unit = dict(zip("xyz", np.eye(3)))
 
     def rotations(angles):
         return [_axis_matrix(axis, angle) for axis, angle in zip(order, angles)]
@@ -213,17 +216,17 @@ def _euler(rel: np.ndarray, order: str, lo: np.ndarray, hi: np.ndarray) -> np.nd
     second[:, 1] = np.pi - first[:, 1]
     centre = 0.5 * (lo + hi)
     cands = np.stack([_wrap(first, centre), _wrap(second, centre)], axis=1)  # (T, 2, 3)
-    violation = np.sum(np.maximum(lo - cands, 0) + np.maximum(cands - hi, 0), axis=-1)
     out = np.empty_like(first)
     prev = None
     for t in range(len(first)):
-        options, cost = cands[t], violation[t].copy()
+        options = cands[t]
         if prev is not None:
             # A hinge is not periodic: of the same angle up to turns, the turn nearest the
             # previous frame's (within the range) is the continuous one.
             turned = options + 2 * np.pi * np.round((prev - options) / (2 * np.pi))
             options = np.where((turned >= lo) & (turned <= hi), turned, options)
-            cost = np.sum(np.maximum(lo - options, 0) + np.maximum(options - hi, 0), axis=-1)
+        cost = np.sum(np.maximum(lo - options, 0) + np.maximum(options - hi, 0), axis=-1)
+        if prev is not None:
             cost = cost + 1e-3 * np.sum(np.abs(options - prev), axis=-1)
         chosen = options[int(np.argmin(cost))]
         if prev is not None and np.max(np.abs(chosen - prev)) > EULER_MAX_STEP:
