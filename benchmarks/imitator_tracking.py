@@ -13,8 +13,9 @@ comes with its subject) is split by clip: ``--held-out`` clips are never trained
 3. with ``--noisy-minutes`` > 0, a noisy copy of the clips (isotropic Gaussian, ``--noise`` metres
    per axis, per joint and frame, seeded; ``--noise-smoothing`` frames of Gaussian smoothing in
    time, as the loop smooths its estimates) is imitated the way the loop imitates estimated motion:
-   the policy is warm-started from step 2 and fine-tuned on the noisy training clips, then plays
-   the noisy clips; the controller plays them too. Tracking a noisy reference is not the point of
+   the policy is warm-started from step 2 and fine-tuned on the noisy training clips
+   (``--noise-draws`` independent noise draws of each, so that it cannot learn one draw's jitter
+   by heart), then plays the noisy clips (draw 0); the controller plays them too. Tracking a noisy reference is not the point of
    imitating it: the clean clip behind it is. So the noisy rows also give ``truth_mpjpe_mm`` and
    ``truth_p1_mm``, the imitated motion's error against the clean reference (every stored frame,
    fail-safe copies included), beside ``input_truth_p1_mm``, the noisy reference's own.
@@ -37,6 +38,8 @@ Variants (the force trade-off): ``--override`` merges a JSON object into the pro
         [--held-out walker_turn_right1 punch ...] [--gravity-fraction 0.9] [--override JSON] [--out DIR]
         [--policy CKPT]   (evaluate a trained checkpoint instead of training)
         [--noisy-policy CKPT]   (evaluate this checkpoint on the noisy clips instead of fine-tuning)
+        [--noise-draws 1]   (noise draws of the training clips fine-tuned on)
+        [--frames N] [--noisy-frames N]   (budgets in PPO frames instead of --minutes / --noisy-minutes)
 
 Prints one JSON object as the last line.
 """
@@ -110,7 +113,7 @@ def against_truth(names, sequences, truth: dict) -> dict:
     return {"truth_mpjpe_mm": 1000 * world / count, "truth_p1_mm": 1000 * relative / count}
 
 
-def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.0) -> MotionSet:
+def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.0, suffix: str = "") -> MotionSet:
     from scipy.ndimage import gaussian_filter1d
 
     rng = np.random.default_rng(seed)
@@ -119,7 +122,7 @@ def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.
     if smoothing > 0:  # per sequence, as the estimator smooths its estimates
         noisy = np.concatenate([gaussian_filter1d(part, smoothing, axis=0, mode="nearest")
                                 for part in np.split(noisy, np.cumsum(motion.lengths)[:-1])])
-    return MotionSet(motion.names, motion.lengths, {"joints_3d": noisy.astype(np.float32)},
+    return MotionSet([name + suffix for name in motion.names], motion.lengths, {"joints_3d": noisy.astype(np.float32)},
                      {"fps": motion.sequence_fps()}, fps=motion.fps)
 
 
@@ -128,11 +131,20 @@ def main():
     parser.add_argument("--data", default="data/deepmimic_h36m17.npz")
     parser.add_argument("--profile", default="default")
     parser.add_argument("--minutes", type=float, default=20.0, help="wall-clock training budget")
+    parser.add_argument("--frames", type=int, default=0,
+                        help="training budget in PPO frames instead of --minutes (independent of the "
+                             "machine's speed, so runs may share it)")
     parser.add_argument("--noisy-minutes", type=float, default=0.0, help="fine-tuning budget on the noisy clips")
+    parser.add_argument("--noisy-frames", type=int, default=0,
+                        help="fine-tuning budget on the noisy clips in PPO frames instead of minutes "
+                             "(independent of the machine's speed)")
     parser.add_argument("--noise", type=float, default=0.02, help="jitter std per axis (m)")
     parser.add_argument("--noise-smoothing", type=float, default=0.0,
                         help="Gaussian smoothing in time of the noisy clips, in frames (the loop smooths "
                              "its estimates by estimator.smoothing, 1 frame, before imitating them)")
+    parser.add_argument("--noise-draws", type=int, default=1,
+                        help="independent noise draws of each training clip in the noisy fine-tune "
+                             "(draw 0 is the one every noisy row is scored on)")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
     parser.add_argument("--gravity-fraction", type=float, default=None,
                         help="gravity feed-forward of the controller compared with (default: the "
@@ -148,7 +160,8 @@ def main():
     out_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
     overrides = json.loads(args.override)
-    budget = {"ppo": {"budget": {"max_minutes": args.minutes, "total_frames": 10 ** 9}}}
+    budget = {"ppo": {"budget": {"max_minutes": 0.0, "total_frames": args.frames} if args.frames else
+                      {"max_minutes": args.minutes, "total_frames": 10 ** 9}}}
     config = load_config(args.profile, _merge(overrides, budget))
     seed = config.seed if args.seed is None else args.seed
     sim = config.imitator
@@ -162,9 +175,16 @@ def main():
     sets = {"held_out": demo.select(held), "trained_on": demo.select(train)}
     clean = {k: references_from_motion_set(m, humanoid, sim.env.control_fps, source=k) for k, m in sets.items()}
     noisy = {}
-    if args.noisy_minutes > 0 or args.noisy_policy:
+    if args.noisy_minutes > 0 or args.noisy_frames > 0 or args.noisy_policy:
         noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0, smoothing=args.noise_smoothing), humanoid, sim.env.control_fps,
                                                source=f"noisy {k}") for k, m in sets.items()}
+    if args.noise_draws < 1:
+        raise SystemExit(f"--noise-draws must be at least 1, got {args.noise_draws}")
+    noisy_training = noisy.get("trained_on", [])
+    for draw in range(1, args.noise_draws if noisy else 1):
+        noisy_training = noisy_training + references_from_motion_set(
+            noisy_copy(sets["trained_on"], args.noise, seed=draw, smoothing=args.noise_smoothing,
+                       suffix=f"#{draw}"), humanoid, sim.env.control_fps, source=f"noisy trained_on draw {draw}")
     envs = config.imitate.rollout_envs
     controller_config = sim.controller if args.gravity_fraction is None else \
         dataclasses.replace(sim.controller, gravity_fraction=args.gravity_fraction)
@@ -226,8 +246,9 @@ def main():
             tuned_model = load_checkpoint(args.noisy_policy).model
         else:
             noisy_config = dataclasses.replace(config.ppo, budget=dataclasses.replace(
-                config.ppo.budget, max_minutes=args.noisy_minutes))
-            finetune = train_ppo(env_on(noisy["trained_on"]), noisy_config, seed=seed + 1,
+                config.ppo.budget, max_minutes=0.0 if args.noisy_frames else args.noisy_minutes,
+                total_frames=args.noisy_frames or config.ppo.budget.total_frames))
+            finetune = train_ppo(env_on(noisy_training), noisy_config, seed=seed + 1,
                                  init=args.policy or out_dir / "policy.pt",
                                  checkpoint_path=out_dir / "policy_noisy.pt", run_config=to_dict(config), log=log,
                                  progress=False)
@@ -241,7 +262,7 @@ def main():
         "machine": {"cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg()},
         "profile": args.profile, "override": overrides, "gravity_fraction": args.gravity_fraction,
         "held_out_clips": [demo.names[i] for i in held], "trained_on_clips": [demo.names[i] for i in train],
-        "budget_minutes": args.minutes, "seed": seed,
+        "budget_minutes": None if args.frames else args.minutes, "budget_frames": args.frames or None, "seed": seed,
         "training": {
             "ppo_frames": training.frames, "stopped_by": training.stopped_by, "seconds": training.timing["total"],
             "ppo_frames_per_second": training.timing["frames_per_second"],
@@ -254,7 +275,8 @@ def main():
     })
     if finetune is not None:
         result["noisy_finetune"] = {"ppo_frames": finetune.frames, "seconds": finetune.timing["total"],
-                                    "noise_m": args.noise, "noise_smoothing_frames": args.noise_smoothing}
+                                    "noise_m": args.noise, "noise_smoothing_frames": args.noise_smoothing,
+                                    "noise_draws": args.noise_draws}
     for name in ("baseline", "learned"):
         for split in ("held_out", "trained_on"):
             s = result[name][split]["clean"]
