@@ -9,6 +9,8 @@ imitated motion over the reference's, the figure the other benchmarks give), the
 clip and per joint (mean jerk of that joint over the reference's).
 
     python benchmarks/imitator_jitter.py [--humanoid '{}' '{"arm_armature": 0.5}'] [--plot docs/jitter.png]
+        [--policy CKPT]   (a trained policy plays instead of the controller, e.g. the ``policy.pt``
+                           that ``benchmarks/imitator_tracking.py`` writes, on the same humanoid)
 
 ``--plot`` draws the per-joint and per-clip ratios of every variant as bars beside the
 reference's level (1).
@@ -35,7 +37,7 @@ from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
 from posetriplet.humanoid import Humanoid  # noqa: E402
 from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E402
 from posetriplet.imitator.baseline import BaselinePolicy  # noqa: E402
-from posetriplet.imitator.rollout import rollout_references  # noqa: E402
+from posetriplet.imitator.rollout import policy_of, rollout_references  # noqa: E402
 
 HELD_OUT = ["walker_turn_right1", "walker_turn_left1", "punch", "run", "dance_b"]
 
@@ -54,6 +56,8 @@ def main():
     parser.add_argument("--humanoid", nargs="*", default=["{}"])
     parser.add_argument("--override", default="{}", help="JSON merged into the profile for every variant")
     parser.add_argument("--plot", type=Path, default=None, help="PNG of the per-joint and per-clip ratios")
+    parser.add_argument("--policy", type=Path, default=None,
+                        help="a policy checkpoint to play instead of the controller")
     args = parser.parse_args()
     torch.set_num_threads(1)
     out = {"clips": args.clips, "runs": []}
@@ -77,15 +81,21 @@ def main():
                 return lambda td: torch.zeros(td.shape[0], env.action_size)
             return BaselinePolicy(env.task, sim.controller)
 
-        rolled = rollout_references(None, refs, sim, humanoid=humanoid, num_envs=len(refs), progress=False,
-                                    make_policy=controller)
+        if args.policy is not None:
+            from posetriplet.imitator.checkpoint import load_checkpoint
+
+            policy = policy_of(load_checkpoint(args.policy).model.eval())
+            rolled = rollout_references(policy, refs, sim, humanoid=humanoid, num_envs=len(refs), progress=False)
+        else:
+            rolled = rollout_references(None, refs, sim, humanoid=humanoid, num_envs=len(refs), progress=False,
+                                        make_policy=controller)
         motion = rolled.motion
         simulated, reference = motion.split("joints_3d"), motion.split("reference_joints_3d")
         frames = np.array([len(s) for s in simulated], dtype=np.float64)
         sim = np.stack([mean_jerk_per_joint(s) for s in simulated])
         ref = np.stack([mean_jerk_per_joint(r) for r in reference])
         per_joint = (sim * frames[:, None]).sum(0) / (ref * frames[:, None]).sum(0)
-        run = {"humanoid": fields, "override": overrides,
+        run = {"humanoid": fields, "override": overrides, "policy": None if args.policy is None else str(args.policy),
                "tracking_p1_root_relative_mm": 1000 * rolled.summary["tracking_mpjpe_root_relative"],
                "jitter_ratio": rolled.summary["jitter"] / rolled.summary["reference_jitter"],
                "jitter_ratio_per_clip": {n: float(s.mean() / r.mean()) for n, s, r in zip(motion.names, sim, ref)},

@@ -21,7 +21,8 @@ imitator:
   # the body; the residual root force is capped at 0.5 body weights per axis. On 5 demo clips
   # never trained on (benchmarks/imitator_tracking.py, 4 min, the humanoid's joint armature
   # 0.1, continuous retargeting): P1 39.3 mm, no termination, 0.23 body weights, jitter 0.80x
-  # the mocap's (cloned policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
+  # the mocap's (seeds 0-2: 34.6-39.3 mm, 0.19-0.23 bw, against the controller's 41.7 mm,
+  # 0.23 bw; cloned policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
   env: {num_threads: 2, max_episode_steps: 300, base_controller: true, root_force_scale: 0.5}
   controller: {leg_support: 1.0}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
