@@ -156,6 +156,8 @@ def main():
                         help="evaluate this checkpoint on the noisy clips instead of fine-tuning one")
     parser.add_argument("--out", default="artifacts/benchmarks/imitator_tracking")
     args = parser.parse_args()
+    if args.noise_draws < 1:
+        raise SystemExit(f"--noise-draws must be at least 1, got {args.noise_draws}")
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
@@ -178,10 +180,8 @@ def main():
     if args.noisy_minutes > 0 or args.noisy_frames > 0 or args.noisy_policy:
         noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0, smoothing=args.noise_smoothing), humanoid, sim.env.control_fps,
                                                source=f"noisy {k}") for k, m in sets.items()}
-    if args.noise_draws < 1:
-        raise SystemExit(f"--noise-draws must be at least 1, got {args.noise_draws}")
     noisy_training = noisy.get("trained_on", [])
-    for draw in range(1, args.noise_draws if noisy else 1):
+    for draw in range(1, args.noise_draws if noisy and not args.noisy_policy else 1):  # only a fine-tune uses them
         noisy_training = noisy_training + references_from_motion_set(
             noisy_copy(sets["trained_on"], args.noise, seed=draw, smoothing=args.noise_smoothing,
                        suffix=f"#{draw}"), humanoid, sim.env.control_fps, source=f"noisy trained_on draw {draw}")
