@@ -15,7 +15,8 @@ imitator:
   env: {num_threads: 1, max_episode_steps: 60}
   trajectory: {seconds: 3.0}
 estimator: {channels: 32, filter_widths: [3, 3]}
-train: {steps: 6, batch_size: 16, eval_every: 3, unlabeled_batch_size: 8}
+# One thread: the tests run two smoke graphs side by side on two cores.
+train: {steps: 6, batch_size: 16, eval_every: 3, unlabeled_batch_size: 8, num_threads: 1}
 project: {cameras_per_sequence: 2, round0_cameras_per_sequence: 0, gan_steps: 3, gan_batch_size: 8, gan_channels: 16, window: 16, context: 4}
 hallucinate:
   model: {width: 16, heads: 2, feedforward: 32, encoder_width: 8, noise_dim: 4}

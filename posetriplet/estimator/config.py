@@ -132,9 +132,11 @@ class TrainConfig:
     """Wall-clock budget; stops early when exceeded (0 = none). A budget makes the result
     depend on machine speed, so deterministic runs leave it at 0."""
     num_threads: int = 1
-    """CPU threads of torch during training (0 = torch's default, one per core). One is the
-    default: on the shared 2-core machine it trained the width-256 model 14x faster than two
-    (6,100 vs 420 frames/s, see :mod:`posetriplet.estimator.threads`)."""
+    """CPU threads of torch during training (0 = torch's default, one per core). The results
+    depend on it in the last bits (and so, through training, in the figures); a run is
+    deterministic for a given count. Two are faster on an idle machine (the default profile
+    sets 2: ``train_r0`` 4.2 against 6.2 min), one beside other busy processes (there two ran
+    the width-256 model 14x slower, 6,100 vs 420 frames/s; :mod:`posetriplet.estimator.threads`)."""
     seed: int = 0
     """Seed of the weight init, window draws, cameras, flips, input noise and dropout."""
 

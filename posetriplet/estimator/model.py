@@ -119,9 +119,16 @@ class TemporalModel(nn.Module):
         # On CPU torch's Bernoulli sampling costs more than the layer's matmul (measured:
         # 19 ms vs 1.4 ms for 1.2M draws); numpy's PCG64 fills random bytes 13x faster.
         # The keep probability is quantised to 1/65536.
-        bits = np.frombuffer(self.dropout_generator.bytes(2 * x.numel()), dtype=np.uint16)
+        # The bits are those of ``Generator.bytes(2 n)`` (the same stream, draw for draw)
+        # without its three copies, and one scaled mask (0 or 1 / (1 - p)) makes one multiply
+        # forward and backward: the same floats as masking and then scaling, since a product
+        # with exactly 0 or 1 is exact. Training steps 1.02-1.03x faster than through ``bytes``
+        # (width 256, 768 windows, one thread, old and new alternated in one process).
+        n = x.numel()
+        words = self.dropout_generator.integers(0, 1 << 32, size=(2 * n - 1) // 4 + 1, dtype=np.uint32)
+        bits = words.astype("<u4", copy=False).view(np.uint16)[:n]
         keep = torch.from_numpy(bits.reshape(x.shape) >= int(round(self.dropout * 65536)))
-        return x * keep.to(x.dtype) * (1.0 / (1.0 - self.dropout))
+        return x * keep.to(x.dtype).mul_(1.0 / (1.0 - self.dropout))
 
     def _decode(self, pose_flat, root_raw, root_slopes):
         pose = pose_flat.unflatten(-1, (J - 1, 3))

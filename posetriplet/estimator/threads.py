@@ -4,7 +4,10 @@ On a 2-core machine shared with other work, one thread is faster than two for ev
 the estimator does (measured, ``benchmarks/estimator_throughput.py`` at a load of ~3 on 2
 cores: width-256 training 6,100 vs 420 frames/s, inference 53,000 vs 26,000 frames/s,
 even ``torch.mm`` 119 vs 93 GFLOP/s): with two threads every parallel region waits for
-the thread that lost its core. The configs therefore default to 1 thread on CPU.
+the thread that lost its core. On an idle one two threads are faster (``train_r0`` of the
+default profile: 4.2 against 6.2 min; 1.96x training frames/s in the benchmark), so the
+default profile trains the estimator on 2 and everything else defaults to 1; a run is
+deterministic for a given thread count, and its last bits depend on it.
 """
 
 from __future__ import annotations
