@@ -37,9 +37,10 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # estimator/augment.py) is off: in a fresh-clone run with it on, test P1 was the same in rounds
 # 0, 2 and 3 and 9 mm worse in round 1; retraining round 1 alone with it gave -1.6 mm on one
 # run's stores and +2.3 on another's (docs/coevolution.md, benchmarks/input_noise.py).
-# Two torch threads for training: on an idle 2-core machine train_r0 took 4.2 min against 6.2
-# on one, which keeps `make demo` within the hour on slower cores; beside another busy process
-# two threads are slower than one (estimator/threads.py): set train.num_threads: 1 there.
+# Two torch threads for training: on an idle 2-core AMD EPYC each train_r* took 251-257 s against
+# 354-423 on one, and a fresh-clone `make demo` 55.3 min (75.7 with one thread and 3 more stages);
+# beside another busy process two threads are slower than one (estimator/threads.py): set
+# train.num_threads: 1 there (docs/coevolution.md, "The same seeds, another machine").
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
         novel_view_weight: 0.1, balance_stores: true, num_threads: 2}
 # Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,
