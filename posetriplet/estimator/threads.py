@@ -7,7 +7,9 @@ even ``torch.mm`` 119 vs 93 GFLOP/s): with two threads every parallel region wai
 the thread that lost its core. On an idle one two threads are faster (``train_r0`` of the
 default profile: 4.2 against 6.2 min; 1.96x training frames/s in the benchmark), so the
 default profile trains the estimator on 2 and everything else defaults to 1; a run is
-deterministic for a given thread count, and its last bits depend on it.
+deterministic for a given thread count, and its last bits depend on it. Beside one CPU-bound
+process two threads trained 2.1-2.7x slower than one (docs/coevolution.md, "The same seeds,
+another machine"): set ``train.num_threads: 1`` on a busy machine.
 """
 
 from __future__ import annotations

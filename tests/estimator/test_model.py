@@ -99,6 +99,25 @@ def test_multiply_adds_per_frame():
     assert model.macs_per_window() == 9 * 34 * 3 * c + 3 * (c * c * 4) + (c * c * 4) + c * 51
 
 
+def test_dropout_mask_is_the_generator_bytes_stream_scaled():
+    """The CPU dropout keeps exactly the units whose 16-bit word of ``Generator.bytes`` is at
+    least p * 65536, scales them by 1 / (1 - p), and leaves the generator where ``bytes``
+    would (so runs before and after the copy-free draw are the same to the bit)."""
+    model = random_model((3, 3))
+    model.train()
+    x = torch.rand(7, 5, 13) + 0.5  # positive, odd element count: ReLU passes all of it
+    model.seed_dropout(11)
+    got = model._act(x)
+    after = model.dropout_generator.bytes(8)
+    reference = np.random.default_rng(11)
+    bits = np.frombuffer(reference.bytes(2 * x.numel()), dtype=np.uint16).reshape(x.shape)
+    keep = torch.from_numpy(bits >= int(round(model.dropout * 65536)))
+    want = x * keep.to(x.dtype) * (1.0 / (1.0 - model.dropout))
+    assert torch.equal(got, want)
+    assert 0 < int(keep.sum()) < x.numel()
+    assert after == reference.bytes(8)
+
+
 def test_dropout_is_seeded_and_only_in_training():
     model = random_model((3, 3))
     x = torch.randn(8, 9, 17, 2) * 0.1
