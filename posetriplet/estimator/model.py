@@ -122,8 +122,7 @@ class TemporalModel(nn.Module):
         # The bits are those of ``Generator.bytes(2 n)`` (the same stream, draw for draw)
         # without its three copies, and one scaled mask (0 or 1 / (1 - p)) makes one multiply
         # forward and backward: the same floats as masking and then scaling, since a product
-        # with exactly 0 or 1 is exact. Training steps 1.02-1.03x faster than through ``bytes``
-        # (width 256, 768 windows, one thread, old and new alternated in one process).
+        # with exactly 0 or 1 is exact.
         n = x.numel()
         words = self.dropout_generator.integers(0, 1 << 32, size=(2 * n - 1) // 4 + 1, dtype=np.uint32)
         bits = words.astype("<u4", copy=False).view(np.uint16)[:n]

@@ -5,7 +5,8 @@ the estimator does (measured, ``benchmarks/estimator_throughput.py`` at a load o
 cores: width-256 training 6,100 vs 420 frames/s, inference 53,000 vs 26,000 frames/s,
 even ``torch.mm`` 119 vs 93 GFLOP/s): with two threads every parallel region waits for
 the thread that lost its core. On an idle one two threads are faster (``train_r0`` of the
-default profile: 4.2 against 6.2 min; 1.96x training frames/s in the benchmark), so the
+default profile: 4.2 against 6.2 min; the benchmark's training loop alone 0.88-1.99x, within
+the shared machine's noise), so the
 default profile trains the estimator on 2 and everything else defaults to 1; a run is
 deterministic for a given thread count, and its last bits depend on it. Beside one CPU-bound
 process two threads trained 2.1-2.7x slower than one (docs/coevolution.md, "The same seeds,

@@ -22,6 +22,7 @@ import pytest
 from pipeline import graph, paths
 
 ROOT = Path(__file__).resolve().parents[2]
+DVC = str(Path(sys.executable).parent / "dvc")
 #: The stage in whose middle the second copy is killed.
 KILL_AT = "train_r1"
 
@@ -50,8 +51,7 @@ def dvc_env() -> dict:
 
 
 def dvc(repo: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(Path(sys.executable).parent / "dvc"), *args], cwd=repo, env=dvc_env(),
-                          capture_output=True, text=True)
+    return subprocess.run([DVC, *args], cwd=repo, env=dvc_env(), capture_output=True, text=True)
 
 
 class BackgroundRepro:
@@ -61,9 +61,8 @@ class BackgroundRepro:
         self.repo = repo
         self.log = repo / log
         with open(self.log, "w") as out:
-            self.proc = subprocess.Popen([str(Path(sys.executable).parent / "dvc"), "repro"], cwd=repo,
-                                         env=dvc_env(), stdout=out, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
+            self.proc = subprocess.Popen([DVC, "repro"], cwd=repo, env=dvc_env(), stdout=out,
+                                         stderr=subprocess.STDOUT, start_new_session=True)
 
     def wait(self) -> tuple[int, str]:
         returncode = self.proc.wait()
@@ -110,8 +109,9 @@ class KilledRepro:
         return self.resumed.wait()
 
     def kill(self) -> None:
-        self.thread.join(timeout=0)
+        # Killing the first run ends the watcher's wait; joining it means no resume starts after.
         self.first.kill()
+        self.thread.join()
         if self.resumed is not None:
             self.resumed.kill()
 
