@@ -41,9 +41,8 @@ class BaselinePolicy:
     def __init__(self, task: ImitationTask, config: ControllerConfig | None = None):
         """``config``: the controller's gains; ``None``: the task's ``imitator.controller``."""
         self.task, self.config = task, config if config is not None else task.config.controller
-        # One MjData per simulation, so that the leg support reuses the kinematics of each.
+        # One MjData per simulation, for states whose kinematics the simulator does not give.
         self._datas: list = []
-        self._cache = None
         m = task.humanoid.model
         self._feet = [m.body(f"{side}_foot").id for side in ("l", "r")]
         self._soles = [m.geom(f"{side}_foot_geom").id for side in ("l", "r")]
@@ -64,48 +63,60 @@ class BaselinePolicy:
         # mj_jac measures a point's offset from the centre of mass of its chain's root body.
         self._roots = [m.body_rootid[body] for body in self._feet]
 
-    def _kinematics(self, qpos):
-        """Each simulation's kinematics at ``qpos`` (one MjData each), cached for the call:
-        ``(qpos, com, pelvis_com, support)``, ``support`` the arrays the leg support reads."""
-        if self._cache is None or self._cache[0] is not qpos:
-            m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
-            while len(self._datas) < len(qpos):
-                self._datas.append(mujoco.MjData(m))
-            n = len(qpos)
-            com, pel = np.empty((n, 3)), np.empty((n, 3))
-            legs = self.config.leg_support > 0
+    def _kinematics(self, qpos, live: dict | None = None):
+        """Each simulation's kinematics at ``qpos``: ``(com, pelvis_com, support)``,
+        ``support`` the arrays the leg support reads (``None`` without it). ``live``: the
+        simulator's own arrays of that state (``MujocoBatchPhysics.kinematics()``), read
+        instead of running ``mj_kinematics`` and ``mj_comPos`` on one MjData per simulation
+        (the same functions on the same state: the same bits, tested)."""
+        m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
+        legs = self.config.leg_support > 0
+        if live is None:
+            com, pel, support = self._kinematics_per_simulation(m, pelvis, qpos, legs)
+        else:
+            com, pel = live["subtree_com"][:, pelvis], live["xipos"][:, pelvis]
+            support = None
             if legs:
-                hinges = self._hinge_dofs
-                support = {"sole_rot": np.empty((n, 2, 9)), "sole_pos": np.empty((n, 2, 3)),
-                           "ankle": np.empty((n, 2, 3)), "cdof": np.empty((n, len(hinges), 6)),
-                           "origin": np.empty((n, 2, 3))}
-            else:
-                support = None
-            for k, q in enumerate(qpos):
-                d = self._datas[k]
-                d.qpos[:] = q
-                mujoco.mj_kinematics(m, d)
-                mujoco.mj_comPos(m, d)
-                com[k], pel[k] = d.subtree_com[pelvis], d.xipos[pelvis]
-                if legs:
-                    support["sole_rot"][k] = d.geom_xmat[self._soles]
-                    support["sole_pos"][k] = d.geom_xpos[self._soles]
-                    support["ankle"][k] = d.xpos[self._feet]
-                    support["cdof"][k] = d.cdof[hinges]
-                    support["origin"][k] = d.subtree_com[self._roots]
+                support = {"sole_rot": live["geom_xmat"][:, self._soles],
+                           "sole_pos": live["geom_xpos"][:, self._soles],
+                           "ankle": live["xpos"][:, self._feet],
+                           "cdof": live["cdof"][:, self._hinge_dofs],
+                           "origin": live["subtree_com"][:, self._roots]}
+        if legs:
+            support["sole_rot"] = support["sole_rot"].reshape(len(qpos), 2, 3, 3)
+        return com, pel, support
+
+    def _kinematics_per_simulation(self, m, pelvis, qpos, legs):
+        while len(self._datas) < len(qpos):
+            self._datas.append(mujoco.MjData(m))
+        n = len(qpos)
+        com, pel = np.empty((n, 3)), np.empty((n, 3))
+        support = None
+        if legs:
+            hinges = self._hinge_dofs
+            support = {"sole_rot": np.empty((n, 2, 9)), "sole_pos": np.empty((n, 2, 3)),
+                       "ankle": np.empty((n, 2, 3)), "cdof": np.empty((n, len(hinges), 6)),
+                       "origin": np.empty((n, 2, 3))}
+        for k, q in enumerate(qpos):
+            d = self._datas[k]
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            com[k], pel[k] = d.subtree_com[pelvis], d.xipos[pelvis]
             if legs:
-                support["sole_rot"] = support["sole_rot"].reshape(n, 2, 3, 3)
-            self._cache = (qpos, com, pel, support)
-        return self._cache
+                support["sole_rot"][k] = d.geom_xmat[self._soles]
+                support["sole_pos"][k] = d.geom_xpos[self._soles]
+                support["ankle"][k] = d.xpos[self._feet]
+                support["cdof"][k] = d.cdof[hinges]
+                support["origin"][k] = d.subtree_com[self._roots]
+        return com, pel, support
 
-    def _com(self, qpos):
-        return self._kinematics(qpos)[1]
-
-    def _pelvis_com(self, qpos):
-        return self._kinematics(qpos)[2]
-
-    def actions(self, qpos: np.ndarray, qvel: np.ndarray, seq: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    def actions(self, qpos: np.ndarray, qvel: np.ndarray, seq: np.ndarray, frame: np.ndarray,
+                kinematics: dict | None = None) -> np.ndarray:
+        """The controller's action ``(N, A)`` at the state ``qpos``, ``qvel``; ``kinematics``:
+        the simulator's own kinematics arrays of that state, if it has them (``_kinematics``)."""
         task, c, bank = self.task, self.config, self.task.bank
+        com, pelvis_com, support = self._kinematics(qpos, kinematics)
         h = task.humanoid
         i, j = bank.index(seq, frame), bank.index(seq, frame + 1)
         m, g, fps = h.total_mass, h.gravity, bank.fps
@@ -128,13 +139,13 @@ class BaselinePolicy:
         torque = np.einsum("nji,nj->ni", inv, inertia * np.einsum("nij,nj->ni", inv, alpha))
         # The wrench acts at the pelvis's centre of mass, but gravity acts at the body's:
         # without this moment the supported body topples like a broom held at its foot.
-        lever = self._com(qpos) - self._pelvis_com(qpos)
+        lever = com - pelvis_com
         lift = np.zeros_like(force)
         lift[:, 2] = c.gravity_fraction * m * g
         torque += np.cross(lever, lift)
         action = np.zeros((len(qpos), task.action_size))
         if c.leg_support > 0:
-            hinge_torque, force, torque = self._through_legs(qpos, force, torque)
+            hinge_torque, force, torque = self._through_legs(force, torque, com, pelvis_com, support)
             action[:, :task.num_hinges] = hinge_torque / (self.task.humanoid.kp * task.env.action_scale)
         # The task applies the wrench in the heading frame, scaled: invert that.
         local = np.concatenate([np.einsum("nij,nj->ni", inv, force),
@@ -142,7 +153,7 @@ class BaselinePolicy:
         action[:, task.num_hinges:] = local / task.wrench_scale
         return np.clip(action, -1.0, 1.0)
 
-    def _through_legs(self, qpos, force, torque):
+    def _through_legs(self, force, torque, com, pel, legs):
         """Hand the part of the root force that the supporting feet can give to the legs.
 
         The floor can push with the wanted force ``F`` without turning the body where the line
@@ -155,8 +166,7 @@ class BaselinePolicy:
         forces, nor their moment ``(p - pelvis) x F``.
         """
         c, h = self.config, self.task.humanoid
-        _, com, pel, legs = self._kinematics(qpos)
-        n = len(qpos)
+        n = len(force)
         up = c.leg_support * np.maximum(force[:, 2], 0.0)
         flat = force[:, :2] / np.maximum(force[:, 2:3], 1e-9)
         flat *= np.minimum(1.0, c.friction_share / np.maximum(np.linalg.norm(flat, axis=1), 1e-9))[:, None]

@@ -276,8 +276,8 @@ class BatchedImitationEnv(EnvBase):
         if not np.isfinite(action).all():
             action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
         if self.controller is not None:
-            # (a copy: the controller caches kinematics by the identity of its qpos argument)
-            action = action + self.controller.actions(self._qpos.copy(), self._qvel.copy(), self.seq, self.frame)
+            action = action + self.controller.actions(self._qpos, self._qvel, self.seq, self.frame,
+                                                      self.physics.kinematics())
         action = np.clip(action, -1.0, 1.0)
         self._applied = action
         task = self.task

@@ -14,6 +14,10 @@ differs. A backend holds ``num_envs`` simulations of one humanoid model and offe
   ``nstep`` physics steps, compute the kinematics of the new state, and return a ``(N,)``
   bool array of the simulations that the engine itself saw fail (the task adds its own
   checks: non-finite state, absurd speeds);
+- ``kinematics()``: the live arrays ``subtree_com``, ``xipos``, ``xpos``, ``geom_xpos``,
+  ``geom_xmat``, ``cdof`` (each ``(N, ...)``) of the current state, which every
+  :meth:`set_state` and :meth:`step` computes, or ``None`` where the backend cannot give
+  them cheaply (the no-learning controller then computes them per simulation);
 - ``name`` (``"mujoco"`` or ``"warp"``), ``num_envs``.
 
 Backends: :class:`MujocoBatchPhysics` here (``mujoco.batch.Batch``; its state arrays are the
@@ -35,6 +39,8 @@ from torchrl._utils import timeit
 from ..errors import InputError
 from .task_config import PHYSICS_BACKENDS
 
+KINEMATICS = ("subtree_com", "xipos", "xpos", "geom_xpos", "geom_xmat", "cdof")
+
 
 class MujocoBatchPhysics:
     """``num_envs`` C MuJoCo simulations in one ``mujoco.batch.Batch`` on ``nthread`` threads."""
@@ -48,9 +54,16 @@ class MujocoBatchPhysics:
         self.ctrl, self.xfrc_applied = b.bind("ctrl"), b.bind("xfrc_applied")
         self.site_xpos = b.bind("site_xpos")
         self.warning = b.warning
+        # The position stage after every step and reset already holds what the controller's
+        # leg support needs; reading it saves a kinematics pass per simulation per step.
+        self._kinematics = {name: b.bind(name) for name in KINEMATICS}
+
+    def kinematics(self) -> dict:
+        """The live kinematics arrays of the current state (module docstring)."""
+        return self._kinematics
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray):
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_POS.value)
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
         self.ctrl[ids] = ctrl

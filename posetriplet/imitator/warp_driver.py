@@ -232,6 +232,11 @@ class WarpPhysics:
         self._pull()
         return failed
 
+    def kinematics(self) -> None:
+        """None: only ``mjw.kinematics`` runs after a step (no ``subtree_com``, no ``cdof``),
+        and the host copies would cost what they save; the controller computes its own."""
+        return None
+
     # -- stepping and checks ---------------------------------------------------------------
     def _substeps(self, nstep: int):
         for _ in range(nstep):

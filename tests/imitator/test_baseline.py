@@ -171,9 +171,32 @@ def test_batched_leg_support_matches_the_per_simulation_definition(refs, config,
     qpos[:, 2] += rng.uniform(-0.05, 0.01, len(qpos))      # some feet off the floor, some in it
     force = rng.normal(0, 100, (len(qpos), 3))
     force[:, 2] = rng.uniform(-200, 800, len(qpos))       # including downward (no support)
-    hinges, residual, _ = policy._through_legs(qpos, force.copy(), np.zeros_like(force))
+    com, pelvis_com, support = policy._kinematics(qpos)
+    hinges, residual, _ = policy._through_legs(force.copy(), np.zeros_like(force), com, pelvis_com, support)
     want_hinges, feet_force = _per_simulation_leg_support(policy, qpos, force)
     supported = np.abs(want_hinges).sum(1) > 0
     assert supported.sum() >= 12 and (~supported).sum() >= 3
     np.testing.assert_allclose(hinges, want_hinges, rtol=0, atol=1e-9)
     np.testing.assert_allclose(residual, force - feet_force, rtol=0, atol=1e-9)
+
+
+def test_the_simulators_own_kinematics_give_the_controller_the_same_actions(refs, config, humanoid):
+    """In the batched environment the controller reads the kinematics that ``mujoco.batch``
+    computed after each step or reset instead of recomputing them per simulation: the same
+    actions to the bit, including right after fail-safe resets to the reference."""
+    env = BatchedImitationEnv(refs, _with_controller(config, leg_support=1.0), 3, seed=3, mode="rollout",
+                              humanoid=humanoid)
+    policy = BaselinePolicy(env.task)
+    td = env.reset()
+    generator = torch.Generator().manual_seed(0)
+    for step in range(60):
+        live = policy.actions(env._qpos, env._qvel, env.seq, env.frame, env.physics.kinematics())
+        recomputed = policy.actions(env._qpos.copy(), env._qvel.copy(), env.seq, env.frame)
+        np.testing.assert_array_equal(live, recomputed)
+        # strong random actions every few steps, so that some envs fail and are reset
+        scale = 1.0 if step % 10 > 6 else 0.2
+        td["action"] = torch.as_tensor(live, dtype=torch.float32) \
+            + scale * torch.randn(live.shape, generator=generator)
+        td = env.step(td)["next"]
+    assert env.terminations.sum() > 0
+    assert np.abs(live[:, :humanoid.num_hinges]).sum() > 0      # the legs carried some of the body
