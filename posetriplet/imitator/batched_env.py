@@ -275,6 +275,7 @@ class BatchedImitationEnv(EnvBase):
         action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
         if not np.isfinite(action).all():
             action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
+        policy_action = np.clip(action, -1.0, 1.0)
         if self.controller is not None:
             action = action + self.controller.actions(self._qpos, self._qvel, self.seq, self.frame,
                                                       self.physics.kinematics())
@@ -300,7 +301,8 @@ class BatchedImitationEnv(EnvBase):
             # Never let a blown-up state reach an observation or a store.
             self._init_from_reference(ids, noise=False)
             joints = self._joints()
-        terms = task.reward_terms(qpos, qvel, joints, self.prev_joints, action, self.seq, self.frame)
+        penalised = policy_action if self.config.reward.residual_force_of == "policy" else action
+        terms = task.reward_terms(qpos, qvel, joints, self.prev_joints, penalised, self.seq, self.frame)
         reward = task.reward(terms)
         reward[failed] = 0.0
         terminated = task.terminated(qpos, joints, self.seq, self.frame) | failed

@@ -119,6 +119,7 @@ class ImitationDMTask(base.Task):
 
     def before_step(self, action, physics):
         a = np.nan_to_num(np.asarray(action, dtype=np.float64).reshape(1, -1), nan=0.0, posinf=1.0, neginf=-1.0)
+        self._policy_action = np.clip(a, -1, 1)
         if self.controller is not None:  # residual policy learning, as the batched driver
             a = a + self.controller.actions(physics.data.qpos[None].copy(), physics.data.qvel[None].copy(),
                                             self.seq, self.frame)
@@ -147,7 +148,8 @@ class ImitationDMTask(base.Task):
             self.num_diverged += 1
             self._init_from_reference(physics, noise=False)
             qpos, qvel, joints = self._state(physics)
-        terms = task.reward_terms(qpos, qvel, joints, self.prev_joints, self._action, self.seq, self.frame)
+        penalised = self._policy_action if self.config.reward.residual_force_of == "policy" else self._action
+        terms = task.reward_terms(qpos, qvel, joints, self.prev_joints, penalised, self.seq, self.frame)
         reward = task.reward(terms)
         reward[failed] = 0.0
         terminated = bool((task.terminated(qpos, joints, self.seq, self.frame) | failed)[0])

@@ -202,9 +202,15 @@ class RewardConfig:
     """Weights in round 0 (root path only)."""
     scales: RewardScales = field(default_factory=RewardScales)
     """The ``k`` of every term."""
+    residual_force_of: str = "applied"
+    """Which wrench the ``residual_force`` term penalises: ``applied`` (the policy's plus, with
+    ``env.base_controller``, the controller's, clipped: the force the body gets) or ``policy``
+    (the policy's own part only: with a base controller, its correction of the controller's
+    wrench, so a zero correction scores 1; without one the two are the same)."""
 
 
 TERMINATION_RULES = ("deviation", "fall", "either")
+RESIDUAL_FORCE_OF = ("applied", "policy")
 
 
 @dataclass(frozen=True)
@@ -317,6 +323,9 @@ class ImitatorConfig:
     adds to the policy's action, and the baseline the learned policy is compared with."""
 
     def validate(self, source: str = "config.imitator") -> None:
+        if self.reward.residual_force_of not in RESIDUAL_FORCE_OF:
+            raise InputError(source, f"reward.residual_force_of {self.reward.residual_force_of!r} is not one of "
+                                     f"{', '.join(RESIDUAL_FORCE_OF)}")
         if self.termination.rule not in TERMINATION_RULES:
             raise InputError(source, f"termination.rule {self.termination.rule!r} is not one of "
                                      f"{', '.join(TERMINATION_RULES)}")

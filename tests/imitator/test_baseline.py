@@ -200,3 +200,36 @@ def test_the_simulators_own_kinematics_give_the_controller_the_same_actions(refs
         td = env.step(td)["next"]
     assert env.terminations.sum() > 0
     assert np.abs(live[:, :humanoid.num_hinges]).sum() > 0      # the legs carried some of the body
+
+
+def test_the_force_term_penalises_the_applied_or_the_policys_own_wrench(refs, config, humanoid):
+    """``reward.residual_force_of``: with ``applied`` a zero policy on a base-controller env is
+    charged for the controller's wrench; with ``policy`` only for its own correction, so a
+    zero policy scores exactly 1 there and a pushing one less."""
+    import dataclasses
+
+    from posetriplet.errors import InputError
+
+    def env_for(of):
+        c = dataclasses.replace(_with_controller(config, leg_support=1.0),
+                                env=dataclasses.replace(config.env, base_controller=True),
+                                reward=dataclasses.replace(config.reward, residual_force_of=of))
+        return BatchedImitationEnv(refs, c, 3, seed=0, mode="rollout", humanoid=humanoid)
+
+    term = list(BatchedImitationEnv(refs, config, 1, humanoid=humanoid).reward_term_names).index("residual_force")
+    zero = torch.zeros(3, humanoid.num_hinges + 6)
+    push = zero.clone()
+    push[:, humanoid.num_hinges + 2] = 0.5            # the policy adds 0.5 of the vertical force scale
+    values = {}
+    for of in ("applied", "policy"):
+        for name, action in (("zero", zero), ("push", push)):
+            env = env_for(of)
+            td = env.reset()
+            td["action"] = action
+            values[of, name] = env.step(td)["next", "info", "reward_terms"][:, term].numpy()
+    np.testing.assert_array_equal(values["policy", "zero"], 1.0)
+    np.testing.assert_allclose(values["policy", "push"], np.exp(-config.reward.scales.residual_force * 0.25),
+                               rtol=1e-6)
+    assert (values["applied", "zero"] < 1.0).all() and values["applied", "zero"].min() < 0.5
+    with pytest.raises(InputError, match="residual_force_of"):
+        env_for("controller")
