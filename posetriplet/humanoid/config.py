@@ -44,19 +44,31 @@ class HumanoidConfig:
     """MuJoCo ``solref`` (time constant s, damping ratio) of every contact; ``None``: MuJoCo's
     (0.02, 1). Measured only, like ``arm_armature``: (0.04, 1) takes the root's jitter from 1.43x
     to 1.33x the reference's, P1 from 43.1 to 43.9 mm."""
+    friction_cone: str = "pyramidal"
+    """MuJoCo's friction cone, ``pyramidal`` (its default) or ``elliptic``."""
+    impratio: float = 1.0
+    """MuJoCo ``impratio`` (its default 1): the ratio of frictional to normal constraint
+    impedance; larger values make friction harder, i.e. let contacts slip less. Measured only
+    (docs/imitator.md, "Foot skating is the slip of planted feet"): neither it nor the elliptic
+    cone brings the controller's foot skating to the reference's."""
     ankle_height: float = 0.055
     """Height of the ankle joint above the sole (m); the foot box spans it."""
     foot_length: float = 0.24
     """Foot box length, heel to toe (m), before scaling by height / 1.6 m."""
 
     def __post_init__(self):
+        from ..errors import InputError
+
+        if self.friction_cone not in ("pyramidal", "elliptic"):
+            raise InputError("imitator.humanoid.friction_cone",
+                             f"must be 'pyramidal' or 'elliptic', got {self.friction_cone!r}")
+        if not self.impratio > 0:
+            raise InputError("imitator.humanoid.impratio", f"must be positive, got {self.impratio!r}")
         if self.bone_lengths is not None:  # YAML gives a list
             object.__setattr__(self, "bone_lengths", tuple(float(x) for x in self.bone_lengths))
         if self.contact_solref is not None:
             solref = tuple(float(x) for x in self.contact_solref)
             if len(solref) != 2 or solref[0] <= 0 or solref[1] <= 0:
-                from ..errors import InputError
-
                 raise InputError("imitator.humanoid.contact_solref",
                                  f"must be (time constant > 0, damping ratio > 0), got {self.contact_solref!r}")
             object.__setattr__(self, "contact_solref", solref)

@@ -234,6 +234,8 @@ def build_mjcf(rest: np.ndarray, config: HumanoidConfig = HumanoidConfig()) -> m
     root.option.iterations = config.solver_iterations
     root.option.ls_iterations = 10
     root.option.flag.energy = "disable"
+    root.option.cone = config.friction_cone
+    root.option.impratio = config.impratio
     root.default.geom.friction = [config.friction, 0.005, 0.0001]
     root.default.geom.condim = 3
     if config.contact_solref is not None:

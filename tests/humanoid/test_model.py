@@ -85,3 +85,18 @@ def test_arm_armature_and_contact_solref_reach_the_model():
     assert np.allclose(h.model.geom_solref, [0.04, 1.0])
     with pytest.raises(InputError, match="contact_solref"):
         HumanoidConfig(contact_solref=(0.0, 1.0))
+
+
+def test_friction_cone_and_impratio_reach_the_model():
+    import mujoco
+
+    from posetriplet.errors import InputError
+
+    default = Humanoid()
+    assert default.model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and default.model.opt.impratio == 1.0
+    h = Humanoid(None, HumanoidConfig(friction_cone="elliptic", impratio=10.0))
+    assert h.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and h.model.opt.impratio == 10.0
+    with pytest.raises(InputError, match="friction_cone"):
+        HumanoidConfig(friction_cone="round")
+    with pytest.raises(InputError, match="impratio"):
+        HumanoidConfig(impratio=0.0)
