@@ -69,10 +69,10 @@ class BaselinePolicy:
         simulator's own arrays of that state (``MujocoBatchPhysics.kinematics()``), read
         instead of running ``mj_kinematics`` and ``mj_comPos`` on one MjData per simulation
         (the same functions on the same state: the same bits, tested)."""
-        m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
+        pelvis = self.task.humanoid.pelvis_id
         legs = self.config.leg_support > 0
         if live is None:
-            com, pel, support = self._kinematics_per_simulation(m, pelvis, qpos, legs)
+            com, pel, support = self._kinematics_per_simulation(qpos, legs)
         else:
             com, pel = live["subtree_com"][:, pelvis], live["xipos"][:, pelvis]
             support = None
@@ -86,7 +86,8 @@ class BaselinePolicy:
             support["sole_rot"] = support["sole_rot"].reshape(len(qpos), 2, 3, 3)
         return com, pel, support
 
-    def _kinematics_per_simulation(self, m, pelvis, qpos, legs):
+    def _kinematics_per_simulation(self, qpos, legs):
+        m, pelvis = self.task.humanoid.model, self.task.humanoid.pelvis_id
         while len(self._datas) < len(qpos):
             self._datas.append(mujoco.MjData(m))
         n = len(qpos)

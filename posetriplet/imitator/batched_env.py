@@ -275,7 +275,7 @@ class BatchedImitationEnv(EnvBase):
         action = tensordict.get("action").detach().to("cpu", torch.float64).numpy()
         if not np.isfinite(action).all():
             action = np.nan_to_num(action, nan=0.0, posinf=1.0, neginf=-1.0)
-        policy_action = np.clip(action, -1.0, 1.0)
+        policy_action = action  # (reward_terms clips the wrench it penalises)
         if self.controller is not None:
             action = action + self.controller.actions(self._qpos, self._qvel, self.seq, self.frame,
                                                       self.physics.kinematics())

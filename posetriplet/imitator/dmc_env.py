@@ -119,7 +119,7 @@ class ImitationDMTask(base.Task):
 
     def before_step(self, action, physics):
         a = np.nan_to_num(np.asarray(action, dtype=np.float64).reshape(1, -1), nan=0.0, posinf=1.0, neginf=-1.0)
-        self._policy_action = np.clip(a, -1, 1)
+        self._policy_action = a  # (reward_terms clips the wrench it penalises)
         if self.controller is not None:  # residual policy learning, as the batched driver
             a = a + self.controller.actions(physics.data.qpos[None].copy(), physics.data.qvel[None].copy(),
                                             self.seq, self.frame)

@@ -234,7 +234,7 @@ class WarpPhysics:
 
     def kinematics(self) -> None:
         """None: only ``mjw.kinematics`` runs after a step (no ``subtree_com``, no ``cdof``),
-        and the host copies would cost what they save; the controller computes its own."""
+        so the controller computes its own."""
         return None
 
     # -- stepping and checks ---------------------------------------------------------------
