@@ -234,6 +234,18 @@ def _finished_episodes(batch) -> tuple[list[float], list[int], float]:
     return returns, lengths, running
 
 
+#: The residual root wrench is the last six action dimensions (force, torque; the environments'
+#: action layout, ``batched_env``).
+WRENCH_DIMS = 6
+
+
+def residual_wrench_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
+    """Mean square of the policy's mean action over its residual-wrench dimensions (action
+    units, before the environment's clip): ``ppo.loss.residual_wrench_coeff``'s term."""
+    loc, _ = model.actor_net(model.normalize(observation))
+    return loc[..., -WRENCH_DIMS:].pow(2).mean()
+
+
 #: The keys of a batch the PPO loss reads once GAE has run (the advantage and value target in
 #: hand, it needs no ``"next"`` entry).
 _LOSS_KEYS = ("observation", "action", "action_log_prob", "advantage", "value_target")
@@ -376,6 +388,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             flat = batch.reshape(-1)
             sums = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0,
                     "kl_approx": 0.0, "clip_fraction": 0.0}
+            if config.loss.residual_wrench_coeff > 0:
+                sums["loss_residual_wrench"] = 0.0
             steps = 0
             with timeit(_TIMERS["update"]):
                 minibatches.empty()
@@ -384,7 +398,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 minibatches.extend(flat.select(*_LOSS_KEYS))
                 stop = False
                 for _ in range(config.optim.epochs * per_epoch):
-                    out = loss_module(minibatches.sample())
+                    minibatch = minibatches.sample()
+                    out = loss_module(minibatch)
                     if (config.optim.target_kl > 0 and not warmup and "kl_approx" in out.keys()
                             and float(out["kl_approx"].mean()) > 1.5 * config.optim.target_kl):
                         stop = True  # the KL guard ends this batch's epochs
@@ -393,6 +408,10 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                     total = out["loss_objective"] + out["loss_critic"]
                     if "loss_entropy" in out.keys():
                         total = total + out["loss_entropy"]
+                    if config.loss.residual_wrench_coeff > 0:
+                        out["loss_residual_wrench"] = config.loss.residual_wrench_coeff * residual_wrench_penalty(
+                            model, minibatch["observation"])
+                        total = total + out["loss_residual_wrench"]
                     optimizer.zero_grad(set_to_none=True)
                     total.backward()
                     if config.optim.max_grad_norm > 0:

@@ -111,6 +111,17 @@ class LossConfig:
     """Value loss: ``l2``, ``l1`` or ``smooth_l1``."""
     normalize_advantage: bool = True
     """Standardise advantages within each minibatch."""
+    residual_wrench_coeff: float = 0.0
+    """Weight of a loss term on the policy's mean residual root wrench (the mean square of the
+    last :data:`~posetriplet.imitator.ppo.WRENCH_DIMS` action dimensions, in action units):
+    a direct pull of the wrench the policy adds to its controller's towards zero, beside the
+    reward's residual-force term that PPO can only follow through its returns. 0 (the
+    default): off."""
+
+    def __post_init__(self):
+        if not self.residual_wrench_coeff >= 0:
+            raise InputError("ppo.loss.residual_wrench_coeff",
+                             f"must be zero or positive, got {self.residual_wrench_coeff!r}")
 
 
 @dataclass(frozen=True)

@@ -244,3 +244,25 @@ def test_update_threads_apply_to_the_update_only(monkeypatch):
     train_ppo(make_env, config, seed=0, progress=False)
     assert seen == {"collection": {1}, "update": {2}}
     assert torch.get_num_threads() == before
+
+
+def test_the_residual_wrench_term_pulls_the_policys_mean_wrench_towards_zero(trained):
+    from posetriplet.imitator.ppo import LossConfig, residual_wrench_penalty
+
+    # The point mass's two action dimensions fall inside the last WRENCH_DIMS, so the term
+    # weighs the whole action here: steering to the target and the pull towards zero compete.
+    _, path = trained
+    obs = make_env(256, 5).reset()["observation"]
+    runs = {}
+    for coeff in (0.0, 30.0):
+        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=2048),
+                                     loss=LossConfig(residual_wrench_coeff=coeff))
+        runs[coeff] = train_ppo(make_env, config, seed=0, init=path, progress=False)
+    with torch.no_grad():
+        plain, pulled = (float(residual_wrench_penalty(runs[c].model, obs)) for c in (0.0, 30.0))
+    assert pulled < 0.7 * plain, (plain, pulled)
+    new = 2048 // (16 * 32)  # the batches of this run (the history continues the checkpoint's)
+    assert all(h["loss_residual_wrench"] > 0 for h in runs[30.0].history[-new:])
+    assert "loss_residual_wrench" not in runs[0.0].history[-1]
+    with pytest.raises(InputError, match="residual_wrench_coeff"):
+        LossConfig(residual_wrench_coeff=-1.0)
