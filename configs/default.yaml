@@ -6,6 +6,11 @@ ppo:
   # learning rate moved the policy by KL ~1 per batch (measured); the KL guard stops an epoch early.
   network: {hidden: [256, 256], init_log_std: -2.3}
   optim: {epochs: 4, minibatch_size: 1024, actor_lr: 5.0e-5, target_kl: 0.02, critic_warmup_batches: 3}
+  # A loss term pulling the policy's mean residual wrench towards zero (towards its controller's
+  # wrench): on the 5 held-out clips (benchmarks/imitator_tracking.py, seeds 0-2) the force is at
+  # or below the controller's for every seed, 0.204-0.230 against 0.231 bw (without: 0.234 for
+  # seed 0), and 0.243 against 0.257 on a second held-out split (docs/imitator.md).
+  loss: {residual_wrench_coeff: 1.0}
   # About 4 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
   # four-round demo finishes within an hour; benchmarks/imitator_tracking.py trains 20 min.
   budget: {total_frames: 400000}

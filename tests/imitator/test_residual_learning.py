@@ -56,5 +56,5 @@ def test_ppo_beats_the_controller_on_clips_it_never_saw(trained, demo, humanoid)
     controller, learned = _play(zero, sim, held, humanoid), _play(policy_of(model), sim, held, humanoid)
     assert learned["tracking_mpjpe_root_relative"] < 0.97 * controller["tracking_mpjpe_root_relative"]
     assert learned["terminations"] <= controller["terminations"]
-    assert learned["residual_force_body_weights"] <= controller["residual_force_body_weights"] + 0.01
+    assert learned["residual_force_body_weights"] <= controller["residual_force_body_weights"]
     assert np.isfinite(learned["tracking_mpjpe"])
