@@ -9,7 +9,8 @@ ppo:
   # A loss term pulling the policy's mean residual wrench towards zero (towards its controller's
   # wrench): on the 5 held-out clips (benchmarks/imitator_tracking.py, seeds 0-2) the force is at
   # or below the controller's for every seed, 0.204-0.230 against 0.231 bw (without: 0.234 for
-  # seed 0), and 0.243 against 0.257 on a second held-out split (docs/imitator.md).
+  # seed 0), and 0.243 against 0.257 on a second held-out split (docs/imitator.md). It runs the
+  # actor a second time per minibatch: PPO 0.86-0.90x the frames/s without it (measured).
   loss: {residual_wrench_coeff: 1.0}
   # About 4 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
   # four-round demo finishes within an hour; benchmarks/imitator_tracking.py trains 20 min.
