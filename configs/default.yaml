@@ -7,10 +7,10 @@ ppo:
   network: {hidden: [256, 256], init_log_std: -2.3}
   optim: {epochs: 4, minibatch_size: 1024, actor_lr: 5.0e-5, target_kl: 0.02, critic_warmup_batches: 3}
   # A loss term pulling the policy's mean residual wrench towards zero (towards its controller's
-  # wrench): on the 5 held-out clips (benchmarks/imitator_tracking.py, seeds 0-2) the force is at
-  # or below the controller's for every seed, 0.204-0.230 against 0.231 bw (without: 0.234 for
-  # seed 0), and 0.243 against 0.257 on a second held-out split (docs/imitator.md). It runs the
-  # actor a second time per minibatch: PPO 0.86-0.90x the frames/s without it (measured).
+  # wrench): on held-out clips (benchmarks/imitator_tracking.py, seeds 0-2, two splits) the force
+  # is at or below the controller's in 5 of 6 runs (without it: 3 of 6), and in the loop the
+  # imitation adds 2.8-3.9 mm less P2 error to the estimates in every round (docs/imitator.md).
+  # It runs the actor a second time per minibatch: PPO 0.86-0.90x the frames/s without it.
   loss: {residual_wrench_coeff: 1.0}
   # About 4 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
   # four-round demo finishes within an hour; benchmarks/imitator_tracking.py trains 20 min.
