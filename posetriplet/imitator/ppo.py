@@ -62,6 +62,7 @@ from .checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from .collectors import flatten_workers, make_collector
 from .ppo_config import (BudgetConfig, CheckpointConfig, CollectorConfig, LossConfig, NetworkConfig,  # noqa: F401
                          OptimConfig, PPOConfig, PretrainConfig)
+from .task import NUM_ROOT_ACTIONS
 
 #: Where the networks' observation normaliser writes the normalised observation.
 NORMALIZED = "observation_normalized"
@@ -234,16 +235,11 @@ def _finished_episodes(batch) -> tuple[list[float], list[int], float]:
     return returns, lengths, running
 
 
-#: The residual root wrench is the last six action dimensions (force, torque; the environments'
-#: action layout, ``batched_env``).
-WRENCH_DIMS = 6
-
-
 def residual_wrench_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
     """Mean square of the policy's mean action over its residual-wrench dimensions (action
     units, before the environment's clip): ``ppo.loss.residual_wrench_coeff``'s term."""
     loc, _ = model.actor_net(model.normalize(observation))
-    return loc[..., -WRENCH_DIMS:].pow(2).mean()
+    return loc[..., -NUM_ROOT_ACTIONS:].pow(2).mean()
 
 
 #: The keys of a batch the PPO loss reads once GAE has run (the advantage and value target in

@@ -113,7 +113,7 @@ class LossConfig:
     """Standardise advantages within each minibatch."""
     residual_wrench_coeff: float = 0.0
     """Weight of a loss term on the policy's mean residual root wrench (the mean square of the
-    last :data:`~posetriplet.imitator.ppo.WRENCH_DIMS` action dimensions, in action units):
+    last :data:`~posetriplet.imitator.task.NUM_ROOT_ACTIONS` action dimensions, in action units):
     a direct pull of the wrench the policy adds to its controller's towards zero, beside the
     reward's residual-force term that PPO can only follow through its returns. 0 (the
     default): off."""

@@ -249,7 +249,7 @@ def test_update_threads_apply_to_the_update_only(monkeypatch):
 def test_the_residual_wrench_term_pulls_the_policys_mean_wrench_towards_zero(trained):
     from posetriplet.imitator.ppo import LossConfig, residual_wrench_penalty
 
-    # The point mass's two action dimensions fall inside the last WRENCH_DIMS, so the term
+    # The point mass's two action dimensions fall inside the last NUM_ROOT_ACTIONS (the wrench), so the term
     # weighs the whole action here: steering to the target and the pull towards zero compete.
     _, path = trained
     obs = make_env(256, 5).reset()["observation"]
