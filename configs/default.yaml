@@ -10,7 +10,7 @@ ppo:
   # wrench): on held-out clips (benchmarks/imitator_tracking.py, seeds 0-2, two splits) the force
   # is at or below the controller's in 5 of 6 runs (without it: 3 of 6), and in the loop the
   # imitation adds 2.8-3.9 mm less P2 error to the estimates in every round (docs/imitator.md).
-  # It runs the actor a second time per minibatch: PPO 0.86-0.90x the frames/s without it.
+  # Its gradient comes from the policy means of the loss's own actor forward (a forward hook).
   loss: {residual_wrench_coeff: 1.0}
   # About 4 minutes of PPO per imitate stage at the measured 1,300-1,950 frames/s, so the
   # four-round demo finishes within an hour; benchmarks/imitator_tracking.py trains 20 min.
@@ -47,8 +47,12 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # 354-423 on one, and a fresh-clone `make demo` 55.3 min (75.7 with one thread and 3 more stages);
 # beside another busy process two threads are slower than one (estimator/threads.py): set
 # train.num_threads: 1 there (docs/coevolution.md, "The same seeds, another machine").
+# Rounds >= 1 (warm-started) return a moving average of their weights over about the last
+# quarter of their steps: retraining rounds 1 and 2 of a demo run over two seeds, validation P1
+# (the unlabeled clips' hidden 3D) 3.7-4.2 and 2.5-4.3 mm better; round 0 (from scratch) was
+# 13.5 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
-        novel_view_weight: 0.1, balance_stores: true, num_threads: 2}
+        novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25}
 # Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,
 # round 1's estimates of the unlabeled 2D were 4.0 mm P1 better against their hidden 3D (rounds
 # 2-3 of the whole loop: 90.9 / 90.7 against 94.9 / 93.7), while round 0 was not helped

@@ -126,6 +126,13 @@ class TrainConfig:
     ``balance_stores`` applies either way). Measured in the loop (docs/coevolution.md): round 0
     96.2 mm test P1 against 97.0 with the stores' views, round 1 90.3 against 84.8 (no learned
     cameras), so it is off by default."""
+    warm_start_averaging: float = 0.0
+    """A warm-started run (a round k >= 1 continuing P(k-1)) returns an exponential moving
+    average of its weights and batch-norm statistics instead of its last iterate
+    (``torch.optim.swa_utils.AveragedModel``, updated after every step); this is its horizon as
+    a fraction of ``steps``, decay ``1 - 1 / (fraction * steps)`` (0 = off; 0.25 of 2,000 steps:
+    decay 0.998). A run from scratch (round 0, the oracle) never averages: measured on round 0
+    it was 13.5 mm P1 worse on validation (docs/estimator.md)."""
     eval_every: int = 500
     """Steps between evaluations on the test split, when one is given (0 = only at the end)."""
     max_seconds: float = 0.0
@@ -140,12 +147,22 @@ class TrainConfig:
     seed: int = 0
     """Seed of the weight init, window draws, cameras, flips, input noise and dropout."""
 
+    @property
+    def warm_start_averaging_decay(self) -> float:
+        """The moving average's decay per step in a warm-started run (0 when it is off)."""
+        if self.warm_start_averaging <= 0:
+            return 0.0
+        return max(0.0, 1.0 - 1.0 / (self.warm_start_averaging * max(1, self.steps)))
+
     def __post_init__(self):
         from ..errors import InputError
 
         jitter = self.input_jitter
         if isinstance(jitter, bool) or not (jitter == "fit" or (isinstance(jitter, (int, float)) and jitter >= 0)):
             raise InputError("train.input_jitter", f"must be a number >= 0 or 'fit', got {jitter!r}")
+        if not 0 <= self.warm_start_averaging <= 1:
+            raise InputError("train.warm_start_averaging", f"must be a fraction of the steps in [0, 1], got "
+                                                           f"{self.warm_start_averaging!r}")
         if not 0 <= self.input_outlier_rate <= 1:
             raise InputError("train.input_outlier_rate", f"must be in [0, 1], got {self.input_outlier_rate!r}")
         lo, hi = self.input_outlier_size

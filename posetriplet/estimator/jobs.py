@@ -118,7 +118,8 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
     if unlabeled is not None and tc.unlabeled_batch_size > 0:
         real = UnlabeledWindowSampler.from_motion(unlabeled, est.receptive_field, seed=[tc.seed, 4])
     tc = _resolve_jitter(tc, sampler, unlabeled, est.receptive_field)
-    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress, unlabeled=real)
+    result = train(model, sampler([tc.seed, 2]), tc, _evaluator(test, "test"), progress, unlabeled=real,
+                   warm_started=init is not None)
     return result, {**_summary(result, model, test, "test"), "input_jitter": tc.input_jitter}
 
 

@@ -5,7 +5,9 @@ rate decayed exponentially (``lr * lr_decay ** (step / decay_every)``), batch-no
 momentum decayed from 0.1 to 0.001 over the run, gradient-norm clipping, and
 left/right flip augmentation (each window mirrored with probability ``flip_probability``,
 inputs and targets together), and detector-like noise on the labeled windows' 2D
-(``input_jitter``, ``input_outlier_rate``; :mod:`.augment`).
+(``input_jitter``, ``input_outlier_rate``; :mod:`.augment`). A warm-started run with
+``warm_start_averaging`` returns an exponential moving average of its weights (torch's
+``AveragedModel``), which the last iterate's noise does not reach.
 
 Losses (camera frame, metres):
 
@@ -104,7 +106,7 @@ class TrainResult:
 
 
 def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, progress: bool = True,
-          log_every: int = 50, unlabeled=None) -> TrainResult:
+          log_every: int = 50, unlabeled=None, warm_started: bool = False) -> TrainResult:
     """Train ``model`` in place on windows from ``sampler``.
 
     ``unlabeled`` (optional, a :class:`.data.UnlabeledWindowSampler` of the real 2D) adds
@@ -114,16 +116,17 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
     (``bone_length_weight``); ``unlabeled_batch_size`` real windows join every step, in the
     same forward pass (so batch norm sees both). ``evaluate(model) -> dict`` (optional) is
     called every ``eval_every`` steps and at the end; its numbers go into the history.
+    ``warm_started`` (``model`` continues an earlier run) turns on ``warm_start_averaging``.
 
     Under ``torchrun`` the run is data-parallel (:mod:`.distributed`): each rank trains on
     its slice of the same global batch, and only rank 0 evaluates and shows progress.
     """
     with torch_threads(config.num_threads):
-        return _train(model, sampler, config, evaluate, progress, log_every, unlabeled)
+        return _train(model, sampler, config, evaluate, progress, log_every, unlabeled, warm_started)
 
 
 def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_every: int,
-           unlabeled=None) -> TrainResult:
+           unlabeled=None, warm_started: bool = False) -> TrainResult:
     device = next(model.parameters()).device
     ranks = init_process_group()
     labeled_slice = ranks.shard(config.batch_size, "train.batch_size")
@@ -143,6 +146,14 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
     # budget that would leave the running statistics averaging stale early batches, so
     # the final momentum keeps them within the last ~steps/20 batches.
     final_momentum = min(0.1, max(0.001, 20.0 / max(1, config.steps)))
+    average = None
+    if warm_started and config.warm_start_averaging > 0:
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        # Buffers too: the batch-norm statistics must belong to the averaged weights.
+        average = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(config.warm_start_averaging_decay),
+                                use_buffers=True)
+    result_model = average.module if average is not None else model
     history: list[dict] = []
     start = time.perf_counter()
     step = 0
@@ -218,6 +229,8 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
         if config.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
         optimizer.step()
+        if average is not None:
+            average.update_parameters(model)
         if critic is not None:
             running["critic"] += critic.step(centre.detach())
 
@@ -239,11 +252,14 @@ def _train(model, sampler, config: TrainConfig, evaluate, progress: bool, log_ev
                       **{f"loss_{k}" if k != "loss" else k: v for k, v in means.items()}}
             running = dict(zero)
             if evaluate is not None and (last or over_time or (config.eval_every and (step + 1) % config.eval_every == 0)):
-                record.update(evaluate(model))
+                result_model.eval()
+                record.update(evaluate(result_model))
             history.append(record)
             bar.set_postfix(loss=f"{record['loss']:.4f}")
         if over_time:
             break
+    if average is not None:
+        model.load_state_dict(average.module.state_dict())
     model.eval()
     return TrainResult(model, history, time.perf_counter() - start, step + 1)
 

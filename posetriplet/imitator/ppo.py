@@ -235,11 +235,33 @@ def _finished_episodes(batch) -> tuple[list[float], list[int], float]:
     return returns, lengths, running
 
 
-def residual_wrench_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
-    """Mean square of the policy's mean action over its residual-wrench dimensions (action
-    units, before the environment's clip): ``ppo.loss.residual_wrench_coeff``'s term."""
-    loc, _ = model.actor_net(model.normalize(observation))
+def wrench_penalty_of(loc: torch.Tensor) -> torch.Tensor:
+    """Mean square of a mean action ``loc`` over its residual-wrench dimensions (action units,
+    before the environment's clip): ``ppo.loss.residual_wrench_coeff``'s term."""
     return loc[..., -NUM_ROOT_ACTIONS:].pow(2).mean()
+
+
+def residual_wrench_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
+    """:func:`wrench_penalty_of` the policy's mean action for raw ``observation``."""
+    loc, _ = model.actor_net(model.normalize(observation))
+    return wrench_penalty_of(loc)
+
+
+class _ActorMeans:
+    """The policy means the PPO loss's own actor forward computes (a forward hook on
+    ``actor_net``), so the wrench term needs no second forward pass of the actor."""
+
+    def __init__(self, model: ActorCritic):
+        self.means: list[torch.Tensor] = []
+        self._handle = model.actor_net.register_forward_hook(lambda _m, _i, out: self.means.append(out[0]))
+
+    def take(self) -> torch.Tensor | None:
+        """The one mean computed since the last call (``None`` unless exactly one was)."""
+        means, self.means = self.means, []
+        return means[0] if len(means) == 1 else None
+
+    def remove(self) -> None:
+        self._handle.remove()
 
 
 #: The keys of a batch the PPO loss reads once GAE has run (the advantage and value target in
@@ -388,6 +410,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 sums["loss_residual_wrench"] = 0.0
             steps = 0
             with timeit(_TIMERS["update"]):
+                actor_means = _ActorMeans(model) if config.loss.residual_wrench_coeff > 0 else None
                 minibatches.empty()
                 # Only what the loss reads: copying the whole batch (next observations, info)
                 # into the buffer and every minibatch took 4x the time of these five keys.
@@ -395,6 +418,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 stop = False
                 for _ in range(config.optim.epochs * per_epoch):
                     minibatch = minibatches.sample()
+                    if actor_means is not None:
+                        actor_means.take()
                     out = loss_module(minibatch)
                     if (config.optim.target_kl > 0 and not warmup and "kl_approx" in out.keys()
                             and float(out["kl_approx"].mean()) > 1.5 * config.optim.target_kl):
@@ -404,9 +429,11 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                     total = out["loss_objective"] + out["loss_critic"]
                     if "loss_entropy" in out.keys():
                         total = total + out["loss_entropy"]
-                    if config.loss.residual_wrench_coeff > 0:
-                        out["loss_residual_wrench"] = config.loss.residual_wrench_coeff * residual_wrench_penalty(
-                            model, minibatch["observation"])
+                    if actor_means is not None:
+                        loc = actor_means.take()
+                        penalty = wrench_penalty_of(loc) if loc is not None else \
+                            residual_wrench_penalty(model, minibatch["observation"])
+                        out["loss_residual_wrench"] = config.loss.residual_wrench_coeff * penalty
                         total = total + out["loss_residual_wrench"]
                     optimizer.zero_grad(set_to_none=True)
                     total.backward()
@@ -417,6 +444,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                         if key in out.keys():
                             sums[key] += float(out[key].detach().mean())
                     steps += 1
+                if actor_means is not None:
+                    actor_means.remove()
                 if config.optim.update_normalizer:
                     model.update_normalization(flat["observation"])
                 if remote:  # weights and normaliser statistics (buffers of the actor) to the workers

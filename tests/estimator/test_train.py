@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from torch.optim.optimizer import register_optimizer_step_post_hook
 
 from posetriplet.errors import InputError
 from posetriplet.estimator.checkpoint import load_checkpoint, save_checkpoint
@@ -52,12 +53,13 @@ def walk():
     return motion.select([motion.index("walk"), motion.index("walker_turn_left1")])
 
 
-def tiny_run(walk, seed=0, steps=30):
+def tiny_run(walk, seed=0, steps=30, averaging=0.0, warm_started=False):
     est = EstimatorConfig(filter_widths=(3, 3), channels=32)
-    cfg = TrainConfig(steps=steps, batch_size=64, lr=3e-3, seed=seed, decay_every=10, num_threads=1)
+    cfg = TrainConfig(steps=steps, batch_size=64, lr=3e-3, seed=seed, decay_every=10, num_threads=1,
+                      warm_start_averaging=averaging)
     model = build_model(est, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 1]), seed)
     result = train(model, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 2]), cfg, progress=False,
-                   log_every=5)
+                   log_every=5, warm_started=warm_started)
     return result
 
 
@@ -71,6 +73,38 @@ def test_training_reduces_the_loss_and_is_deterministic(walk):
         torch.testing.assert_close(pa, pb, rtol=0, atol=0)
     c = tiny_run(walk, seed=1, steps=5)
     assert c.history[0]["loss"] != losses[0]
+
+
+def test_a_warm_started_run_returns_the_moving_average_of_its_iterates(walk):
+    # The averaged run takes the same steps as the plain one; its result is the exponential
+    # moving average of those iterates (weights and batch-norm statistics), not the last one.
+    # A run from scratch with the same setting does not average.
+    iterates = []
+
+    def record(optimizer, *_):
+        model_params = optimizer.param_groups[0]["params"]
+        iterates.append([p.detach().clone() for p in model_params])
+
+    handle = register_optimizer_step_post_hook(record)
+    try:
+        plain = tiny_run(walk, steps=6)
+    finally:
+        handle.remove()
+    averaged = tiny_run(walk, steps=6, averaging=1 / 3, warm_started=True)  # decay 1 - 1 / (6 / 3) = 0.5
+    from_scratch = tiny_run(walk, steps=6, averaging=1 / 3)
+    assert len(iterates) == 6
+    expected = iterates[0]
+    for step in iterates[1:]:
+        expected = [0.5 * e + 0.5 * x for e, x in zip(expected, step)]
+    last = list(plain.model.parameters())
+    for got, want, final in zip(averaged.model.parameters(), expected, last):
+        torch.testing.assert_close(got, want)
+    assert any(not torch.allclose(got, final) for got, final in zip(averaged.model.parameters(), last))
+    for got, final in zip(from_scratch.model.parameters(), last):
+        torch.testing.assert_close(got, final, rtol=0, atol=0)
+    with pytest.raises(InputError, match="warm_start_averaging"):
+        TrainConfig(warm_start_averaging=1.5)
+    assert TrainConfig(steps=2000, warm_start_averaging=0.25).warm_start_averaging_decay == pytest.approx(0.998)
 
 
 def test_checkpoint_round_trip(tmp_path, walk):

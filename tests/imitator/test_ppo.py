@@ -266,3 +266,39 @@ def test_the_residual_wrench_term_pulls_the_policys_mean_wrench_towards_zero(tra
     assert "loss_residual_wrench" not in runs[0.0].history[-1]
     with pytest.raises(InputError, match="residual_wrench_coeff"):
         LossConfig(residual_wrench_coeff=-1.0)
+
+
+def test_the_wrench_term_reads_the_losss_own_actor_forward(monkeypatch, trained):
+    from posetriplet.imitator import ppo as ppo_module
+    from posetriplet.imitator.ppo import LossConfig
+
+    # The term's gradient comes from the policy means the PPO loss already computed: the actor
+    # runs once per minibatch, and the term equals a second forward's (the fallback) on them.
+    _, path = trained
+    seen = {"hooked": [], "recomputed": 0}
+    wrench_of = ppo_module.wrench_penalty_of
+    penalty = ppo_module.residual_wrench_penalty
+
+    def recorded(loc):
+        value = wrench_of(loc)
+        seen["hooked"].append(float(value))
+        return value
+
+    def recomputed(model, observation):
+        seen["recomputed"] += 1
+        return penalty(model, observation)
+
+    monkeypatch.setattr(ppo_module, "wrench_penalty_of", recorded)
+    monkeypatch.setattr(ppo_module, "residual_wrench_penalty", recomputed)
+    config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=1024),
+                                 loss=LossConfig(residual_wrench_coeff=1.0))
+    result = train_ppo(make_env, config, seed=0, init=path, progress=False)
+    assert seen["hooked"] and seen["recomputed"] == 0
+    assert not result.model.actor_net._forward_hooks  # removed after the update
+    means = ppo_module._ActorMeans(result.model)
+    obs = make_env(64, 3).reset()["observation"]
+    result.model.act(obs)
+    loc = means.take()
+    means.remove()
+    assert loc is not None and means.take() is None
+    assert torch.allclose(wrench_of(loc), penalty(result.model, obs))
