@@ -117,9 +117,13 @@ class TrainConfig:
     novel_view_lr: float = 1e-4
     """Adam learning rate of that discriminator."""
     balance_stores: bool = False
-    """``train`` stage with several pair stores: draw windows from every store equally often
-    (each round's pairs count the same, however many frames it has) instead of uniformly
-    over all frames."""
+    """``train`` stage with several pair stores: draw windows from every group of stores
+    (``balance_by``) equally often, however many frames it has, instead of uniformly over all
+    frames."""
+    balance_by: str = "store"
+    """What ``balance_stores`` counts the same: every ``store``, or every ``round`` (the stores
+    whose provenance names the same round — a round's imitated and hallucinated pairs — form
+    one group, uniform over its frames; a store without a round is a group of its own)."""
     cameras_per_sequence: int = 0
     """``train`` stage only: with > 0 and world ``joints_3d`` in the input store, draw a fresh
     heuristic camera per window instead of the store's fixed cameras (0 = the store's pairs;
@@ -160,6 +164,8 @@ class TrainConfig:
         jitter = self.input_jitter
         if isinstance(jitter, bool) or not (jitter == "fit" or (isinstance(jitter, (int, float)) and jitter >= 0)):
             raise InputError("train.input_jitter", f"must be a number >= 0 or 'fit', got {jitter!r}")
+        if self.balance_by not in ("store", "round"):
+            raise InputError("train.balance_by", f"must be 'store' or 'round', got {self.balance_by!r}")
         if not 0 <= self.warm_start_averaging <= 1:
             raise InputError("train.warm_start_averaging", f"must be a fraction of the steps in [0, 1], got "
                                                            f"{self.warm_start_averaging!r}")

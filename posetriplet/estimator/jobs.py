@@ -21,7 +21,7 @@ import numpy as np
 from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
-from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
+from ..store import MotionSet, atomic_path, make_provenance, read_attrs, read_store, read_store_fields, write_store
 from .augment import resolve_input_jitter
 from .checkpoint import load_checkpoint, save_checkpoint
 from .data import UnlabeledWindowSampler, WindowSampler, ray_slopes
@@ -164,10 +164,15 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
                       {k: v for k, v in s.frames.items() if k in common},
                       {k: v for k, v in s.sequences.items() if k in seqs}, s.sources, s.fps)
             for i, s in enumerate(sets)]
+    groups = None
+    if config.train.balance_stores and len(sets) > 1:
+        if config.train.balance_by == "round":
+            sets, groups = _grouped_by_round([p for p, _ in kept], sets)
+        else:
+            groups = [s.num_frames for s in sets]
     pairs = MotionSet.concatenate(sets)
     test = read_store(test_path) if test_path is not None else None
     unlabeled = read_unlabeled(unlabeled_path) if unlabeled_path is not None else None
-    groups = [s.num_frames for s in sets] if config.train.balance_stores and len(sets) > 1 else None
     result, summary = train_pairs(pairs, config, test, init, progress=progress, source=pairs_paths[0],
                                   unlabeled=unlabeled, group_frames=groups)
     inputs = {f"pairs{i}": p for i, p in enumerate(pairs_paths)}
@@ -186,6 +191,22 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
         _json(metrics_out, summary)
     barrier(ranks)
     return summary
+
+
+def _grouped_by_round(paths, sets: list[MotionSet]) -> tuple[list[MotionSet], list[int]]:
+    """``sets`` reordered so that the stores of one round (the ``round`` of their provenance)
+    are adjacent, and the frame count of each round's group (a store without a round is a group
+    of its own)."""
+    rounds = [(read_attrs(p).get("provenance") or {}).get("round") for p in paths]
+    keys = [(0, r) if isinstance(r, int) else (1, i) for i, r in enumerate(rounds)]
+    order = sorted(range(len(sets)), key=lambda i: keys[i])  # stable: a round's stores keep their order
+    groups: list[int] = []
+    for n, i in enumerate(order):
+        if n and keys[i] == keys[order[n - 1]]:
+            groups[-1] += sets[i].num_frames
+        else:
+            groups.append(sets[i].num_frames)
+    return [sets[i] for i in order], groups
 
 
 def _test_views(test: MotionSet, config: Config, source) -> MotionSet:
