@@ -1,15 +1,16 @@
 """Estimator training settings (``train`` section), measured by retraining one round of a finished
 demo run with each setting and several estimator seeds.
 
-    python benchmarks/train_variants.py ARTIFACTS OUT_DIR --round 1 --variants '{}' '{"warm_start_averaging": 0.25}'
+    python benchmarks/train_variants.py ARTIFACTS OUT_DIR --round 1 --variants '{}' '{"warm_start_averaging": 0}'
         [--seeds 0 1]
 
 Round K is retrained as ``train_rK`` trains, on the pair stores the round graph gives it
 (``pipeline/graph.py``): round 0 from scratch on round 0's pairs, round K >= 1 warm-started from
 the run's P(K-1) on every round's pairs so far (the hallucinated ones included), with the real
 2D's self-supervised terms. Each variant is a JSON object of ``train`` settings merged over the
-default profile, run once per seed (``train.seed``). Torch runs one thread per process and two
-processes at a time, so ``{}`` is the run's own round up to that thread count's arithmetic.
+default profile, run once per seed (``train.seed``); ``{}`` is the default profile itself. Torch
+runs one thread per process and two processes at a time, so ``{}`` is the run's own round up to
+that thread count's arithmetic.
 
 Each model is scored as ``benchmarks/input_noise.py`` scores: validation (the unlabeled clips'
 hidden 3D, which a choice is made on) and the test split. The last printed line is one JSON
