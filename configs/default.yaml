@@ -48,8 +48,8 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # beside another busy process two threads are slower than one (estimator/threads.py): set
 # train.num_threads: 1 there (docs/coevolution.md, "The same seeds, another machine").
 # Rounds >= 1 (warm-started) return a moving average of their weights over about the last
-# quarter of their steps: retraining rounds 1 and 2 of a demo run over two seeds, validation P1
-# (the unlabeled clips' hidden 3D) 3.7-4.2 and 2.5-4.3 mm better; round 0 (from scratch) was
+# quarter of their steps: retraining rounds 1-3 of a demo run over two seeds, validation P1
+# (the unlabeled clips' hidden 3D) 1.0-5.8 mm better in all six pairs; round 0 (from scratch) was
 # 13.5 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
         novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25}
