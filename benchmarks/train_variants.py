@@ -34,16 +34,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from input_noise import train_settings  # noqa: E402
+from round_stores import stores as round_stores  # noqa: E402
+
+from pipeline.graph import Layout  # noqa: E402
 
 SCORES = ("validation_p1", "validation_p2", "test_p1", "test_p2")
 
 
 def stores(artifacts: Path, round_: int) -> list[Path]:
     """The pair stores ``train_rK`` trains on in the default round graph, under ``artifacts``."""
-    from pipeline import graph, paths
-
-    stage = next(s for s in graph.round_stages(round_, graph.Layout()) if s.name == f"train_r{round_}")
-    return [artifacts / Path(p).relative_to(paths.ARTIFACTS) for p in stage.args["pairs"].split()]
+    return round_stores(artifacts, round_, Layout().train_on)
 
 
 def run(job) -> dict:

@@ -50,7 +50,7 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # Rounds >= 1 (warm-started) return a moving average of their weights over about the last
 # quarter of their steps: retraining rounds 1-3 of a demo run over two seeds, validation P1
 # (the unlabeled clips' hidden 3D) 1.0-5.8 mm better in all six pairs; round 0 (from scratch) was
-# 13.5 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
+# 13.4-13.6 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
         novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25}
 # Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,

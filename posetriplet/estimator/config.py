@@ -136,7 +136,7 @@ class TrainConfig:
     (``torch.optim.swa_utils.AveragedModel``, updated after every step); this is its horizon as
     a fraction of ``steps``, decay ``1 - 1 / (fraction * steps)`` (0 = off; 0.25 of 2,000 steps:
     decay 0.998). A run from scratch (round 0, the oracle) never averages: measured on round 0
-    it was 13.5 mm P1 worse on validation (docs/estimator.md)."""
+    it was 13.4-13.6 mm P1 worse on validation (docs/estimator.md)."""
     eval_every: int = 500
     """Steps between evaluations on the test split, when one is given (0 = only at the end)."""
     max_seconds: float = 0.0

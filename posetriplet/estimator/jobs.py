@@ -21,7 +21,7 @@ import numpy as np
 from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
-from ..store import MotionSet, atomic_path, make_provenance, read_attrs, read_store, read_store_fields, write_store
+from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
 from .augment import resolve_input_jitter
 from .checkpoint import load_checkpoint, save_checkpoint
 from .data import UnlabeledWindowSampler, WindowSampler, ray_slopes
@@ -167,7 +167,8 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
     groups = None
     if config.train.balance_stores and len(sets) > 1:
         if config.train.balance_by == "round":
-            sets, groups = _grouped_by_round([p for p, _ in kept], sets)
+            rounds = [(s.attrs.get("provenance") or {}).get("round") for _, s in kept]
+            sets, groups = _grouped_by_round(rounds, sets)
         else:
             groups = [s.num_frames for s in sets]
     pairs = MotionSet.concatenate(sets)
@@ -193,11 +194,10 @@ def train_files(pairs_paths: list[str | Path], out: str | Path, config: Config, 
     return summary
 
 
-def _grouped_by_round(paths, sets: list[MotionSet]) -> tuple[list[MotionSet], list[int]]:
-    """``sets`` reordered so that the stores of one round (the ``round`` of their provenance)
-    are adjacent, and the frame count of each round's group (a store without a round is a group
-    of its own)."""
-    rounds = [(read_attrs(p).get("provenance") or {}).get("round") for p in paths]
+def _grouped_by_round(rounds: list, sets: list[MotionSet]) -> tuple[list[MotionSet], list[int]]:
+    """``sets`` reordered so that the stores of one round (``rounds``: each store's provenance
+    round, or ``None``) are adjacent, and the frame count of each round's group (a store without
+    a round is a group of its own)."""
     keys = [(0, r) if isinstance(r, int) else (1, i) for i, r in enumerate(rounds)]
     order = sorted(range(len(sets)), key=lambda i: keys[i])  # stable: a round's stores keep their order
     groups: list[int] = []

@@ -392,6 +392,7 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     # Only the in-process collector is idle during the update (remote workers may be stepping).
     collection_threads = torch.get_num_threads()
     update_threads = config.update_threads if config.update_threads > 0 and not remote else 0
+    actor_means = None
     try:
         for index, batch in enumerate(collector):
             collect_seconds = time.perf_counter() - last
@@ -501,6 +502,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
         collector.shutdown()
         for hook in hooks:
             hook.remove()
+        if actor_means is not None:  # an update that raised
+            actor_means.remove()
     elapsed = time.perf_counter() - started
     ppo_seconds = sum(totals.values())
     timing = dict(totals, total=elapsed, frames=frames,

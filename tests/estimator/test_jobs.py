@@ -20,7 +20,9 @@ def test_balancing_by_round_groups_a_rounds_imitated_and_hallucinated_pairs(tmp_
     order = ["r0", "r1", "other", "r2", "r2_hallucinated"]
     paths = [written[n] for n in order]
     sets = [read_store(p) for p in paths]
-    grouped, groups = _grouped_by_round(paths, sets)
+    rounds = [(s.attrs.get("provenance") or {}).get("round") for s in sets]  # as train_files reads them
+    assert rounds == [0, 1, None, 2, 2]
+    grouped, groups = _grouped_by_round(rounds, sets)
     frames = {n: s.num_frames for n, s in zip(order, sets)}
     assert [s.names for s in grouped] == [sets[order.index(n)].names for n in ("r0", "r1", "r2", "r2_hallucinated",
                                                                               "other")]
