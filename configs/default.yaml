@@ -51,8 +51,11 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # quarter of their steps: retraining rounds 1-3 of a demo run over two seeds, validation P1
 # (the unlabeled clips' hidden 3D) 1.0-5.8 mm better in all six pairs; round 0 (from scratch) was
 # 13.4-13.6 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
+# Warm-started rounds train 1.5x the steps (3,000; round 0 and the oracle 2,000): retraining round 2
+# of a demo run over two seeds, validation P1 / P2 0.4 / 2.3 and 2.7 / 2.5 mm better (docs/estimator.md).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
-        novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25}
+        novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25,
+        warm_start_steps_factor: 1.5}
 # Eight views of every sequence from round 1 on, four of round 0's procedural motion: with eight,
 # round 1's estimates of the unlabeled 2D were 4.0 mm P1 better against their hidden 3D (rounds
 # 2-3 of the whole loop: 90.9 / 90.7 against 94.9 / 93.7), while round 0 was not helped

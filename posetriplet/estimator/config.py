@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -137,6 +138,11 @@ class TrainConfig:
     a fraction of ``steps``, decay ``1 - 1 / (fraction * steps)`` (0 = off; 0.25 of 2,000 steps:
     decay 0.998). A run from scratch (round 0, the oracle) never averages: measured on round 0
     it was 13.4-13.6 mm P1 worse on validation (docs/estimator.md)."""
+    warm_start_steps_factor: float = 1.0
+    """A warm-started run trains ``round(factor * steps)`` steps (the learning-rate decay, the
+    batch-norm momentum and ``warm_start_averaging``'s horizon follow that count); a run from
+    scratch trains ``steps``. Rounds k >= 1 learn from every round's pairs so far, more stores
+    than round 0 has; measured by retraining round 2 of a demo run (docs/estimator.md)."""
     eval_every: int = 500
     """Steps between evaluations on the test split, when one is given (0 = only at the end)."""
     max_seconds: float = 0.0
@@ -150,6 +156,11 @@ class TrainConfig:
     the width-256 model 14x slower, 6,100 vs 420 frames/s; :mod:`posetriplet.estimator.threads`)."""
     seed: int = 0
     """Seed of the weight init, window draws, cameras, flips, input noise and dropout."""
+
+    def warm_started(self) -> "TrainConfig":
+        """This config as a warm-started run trains it: ``warm_start_steps_factor`` x ``steps``."""
+        steps = max(1, round(self.warm_start_steps_factor * self.steps))
+        return self if steps == self.steps else dataclasses.replace(self, steps=steps)
 
     @property
     def warm_start_averaging_decay(self) -> float:
@@ -169,6 +180,9 @@ class TrainConfig:
         if not 0 <= self.warm_start_averaging <= 1:
             raise InputError("train.warm_start_averaging", f"must be a fraction of the steps in [0, 1], got "
                                                            f"{self.warm_start_averaging!r}")
+        if not (isinstance(self.warm_start_steps_factor, (int, float)) and self.warm_start_steps_factor > 0):
+            raise InputError("train.warm_start_steps_factor", f"must be a number > 0, got "
+                                                              f"{self.warm_start_steps_factor!r}")
         if not 0 <= self.input_outlier_rate <= 1:
             raise InputError("train.input_outlier_rate", f"must be in [0, 1], got {self.input_outlier_rate!r}")
         lo, hi = self.input_outlier_size

@@ -116,11 +116,14 @@ def train(model: TemporalModel, sampler, config: TrainConfig, evaluate=None, pro
     (``bone_length_weight``); ``unlabeled_batch_size`` real windows join every step, in the
     same forward pass (so batch norm sees both). ``evaluate(model) -> dict`` (optional) is
     called every ``eval_every`` steps and at the end; its numbers go into the history.
-    ``warm_started`` (``model`` continues an earlier run) turns on ``warm_start_averaging``.
+    ``warm_started`` (``model`` continues an earlier run) turns on ``warm_start_averaging``
+    and trains ``warm_start_steps_factor`` x ``steps`` steps (:meth:`TrainConfig.warm_started`).
 
     Under ``torchrun`` the run is data-parallel (:mod:`.distributed`): each rank trains on
     its slice of the same global batch, and only rank 0 evaluates and shows progress.
     """
+    if warm_started:
+        config = config.warm_started()
     with torch_threads(config.num_threads):
         return _train(model, sampler, config, evaluate, progress, log_every, unlabeled, warm_started)
 

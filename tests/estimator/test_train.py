@@ -53,10 +53,10 @@ def walk():
     return motion.select([motion.index("walk"), motion.index("walker_turn_left1")])
 
 
-def tiny_run(walk, seed=0, steps=30, averaging=0.0, warm_started=False):
+def tiny_run(walk, seed=0, steps=30, averaging=0.0, warm_started=False, steps_factor=1.0):
     est = EstimatorConfig(filter_widths=(3, 3), channels=32)
     cfg = TrainConfig(steps=steps, batch_size=64, lr=3e-3, seed=seed, decay_every=10, num_threads=1,
-                      warm_start_averaging=averaging)
+                      warm_start_averaging=averaging, warm_start_steps_factor=steps_factor)
     model = build_model(est, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 1]), seed)
     result = train(model, ProjectedWindowSampler.from_motion(walk, 9, seed=[seed, 2]), cfg, progress=False,
                    log_every=5, warm_started=warm_started)
@@ -105,6 +105,22 @@ def test_a_warm_started_run_returns_the_moving_average_of_its_iterates(walk):
     with pytest.raises(InputError, match="warm_start_averaging"):
         TrainConfig(warm_start_averaging=1.5)
     assert TrainConfig(steps=2000, warm_start_averaging=0.25).warm_start_averaging_decay == pytest.approx(0.998)
+
+
+def test_a_warm_started_run_trains_the_step_factor_times_the_steps(walk):
+    # A warm-started run with factor 1.5 is the plain run of 1.5x the steps, to the bit; a run
+    # from scratch ignores the factor.
+    longer = tiny_run(walk, steps=6, warm_started=True, steps_factor=1.5)
+    plain = tiny_run(walk, steps=9)
+    from_scratch = tiny_run(walk, steps=6, steps_factor=1.5)
+    assert longer.steps == 9 and from_scratch.steps == 6
+    for got, want in zip(longer.model.state_dict().values(), plain.model.state_dict().values()):
+        torch.testing.assert_close(got, want, rtol=0, atol=0)
+    config = TrainConfig(steps=2000, warm_start_averaging=0.25, warm_start_steps_factor=1.5).warm_started()
+    assert config.steps == 3000 and config.warm_start_averaging_decay == pytest.approx(1 - 1 / 750)
+    for bad in (0, -1.0, "2"):
+        with pytest.raises(InputError, match="warm_start_steps_factor"):
+            TrainConfig(warm_start_steps_factor=bad)
 
 
 def test_checkpoint_round_trip(tmp_path, walk):
