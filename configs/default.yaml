@@ -52,7 +52,8 @@ estimator: {channels: 256, filter_widths: [3, 3, 3]}
 # (the unlabeled clips' hidden 3D) 1.0-5.8 mm better in all six pairs; round 0 (from scratch) was
 # 13.4-13.6 mm worse with it, so it never averages (docs/estimator.md, benchmarks/train_variants.py).
 # Warm-started rounds train 1.5x the steps (3,000; round 0 and the oracle 2,000): retraining round 2
-# of a demo run over two seeds, validation P1 / P2 0.4 / 2.3 and 2.7 / 2.5 mm better (docs/estimator.md).
+# of a demo run over two seeds, validation P1 / P2 0.4 / 2.3 and 2.7 / 2.5 mm better; round 1: 0.8 / 3.2
+# and 2.4 / 2.8 (docs/estimator.md).
 train: {steps: 2000, batch_size: 512, decay_every: 200, lr_decay: 0.794, unlabeled_batch_size: 256,
         novel_view_weight: 0.1, balance_stores: true, num_threads: 2, warm_start_averaging: 0.25,
         warm_start_steps_factor: 1.5}
