@@ -20,8 +20,9 @@ Two variants
 run at a time (spawned processes of one torch thread each). Each model is scored as
 ``benchmarks/input_noise.py`` scores (validation: the unlabeled clips' hidden 3D, which a choice is
 made on; and the test split), and the cameras of its learned and heuristic views are summarised
-(mean and spread of height, downward look, distance). ``{}`` reproduces the run's own round. The last printed line is one
-JSON object.
+(mean and spread of height, downward look, distance). Each model trains on one torch thread
+(``--train '{"num_threads": 2}'`` for the profile's two), so ``{}`` is the run's own round up to
+that thread count's arithmetic. The last printed line is one JSON object.
 """
 
 from __future__ import annotations
@@ -51,7 +52,9 @@ def run(job) -> dict:
     from posetriplet.projector.project import project_files
 
     torch.set_num_threads(1)
-    config = load_config("default", {"project": settings, "train": train})
+    # One torch thread per process, two processes at a time: the profile's two threads each would
+    # spin-wait against each other on two cores (measured 38 min a model against 6-12).
+    config = load_config("default", {"project": settings, "train": {"num_threads": 1, **train}})
     tag = hashlib.sha1(json.dumps([settings, train] + ([motion] if motion else []), sort_keys=True).encode()).hexdigest()[:8]
     pairs = out / f"pairs_r{round_}_{tag}.zarr"
     project_files(artifacts / (motion or f"round_{round_}/imitated.zarr"), artifacts / "data" / "train_2d.zarr", pairs,

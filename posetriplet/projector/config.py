@@ -38,6 +38,11 @@ class ProjectConfig:
     """Share of the views that use learned (GAN) cameras; 0 = heuristic only (no GAN trained)."""
     round0_learned_fraction: float | None = None
     """That share in round 0 (the procedural motion); ``None``: ``learned_fraction``."""
+    source_view: bool = False
+    """One more view of every sequence that was estimated from a 2D video: the camera the estimate
+    came from (the real 2D's intrinsics and the extrinsics ``estimate`` recovered from the motion,
+    never ground truth), so that one view sees the motion as the user's own camera did. Sequences
+    without such a camera (procedural or hallucinated motion) get none."""
     window: int = 64
     """Frames per learned-camera window (the generator sees one window, regresses one camera)."""
     context: int = 13

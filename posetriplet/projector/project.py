@@ -14,7 +14,12 @@ cameras and the rest heuristic ones:
   ``<name>/gan<k>/<i>``, widened by ``context`` frames on both sides under the same camera,
   so that estimator training windows centred near a window's edge still see real motion
   instead of replicated frames. A generated camera that fails the validity check (finite,
-  every joint ``min_depth`` in front) is replaced by a heuristic one; the count is reported.
+  every joint ``min_depth`` in front) is replaced by a heuristic one; the count is reported;
+- with ``source_view``, a sequence whose store carries the camera it was estimated from
+  (``camera_intrinsics``/``camera_image_size``/``camera_rotation``/``camera_translation``, as
+  ``estimate`` writes them and ``imitate`` passes them on) gets one more view through that
+  camera, named ``<name>/src``; a body that drifted to within ``min_depth`` of it gets a
+  heuristic camera instead (counted as ``source_fallbacks``).
 
 Bone-length augmentation (``bone_global``, ``bone_per_bone``; see :mod:`.heuristic`)
 gives every view its own body proportions.
@@ -84,7 +89,11 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
     sampler = CameraSampler(camera, seed=np.random.default_rng([config.seed, 12]))
     learned = _learned_counts(len(motion), config, rng) if config.learned_fraction > 0 else np.zeros(len(motion), int)
     info: dict = {"heuristic_views": 0, "heuristic_splits": 0, "learned_windows": 0, "learned_fallbacks": 0,
-                  "gan_history": []}
+                  "source_views": 0, "source_fallbacks": 0, "gan_history": []}
+    source_cameras = _source_cameras(motion) if config.source_view else [None] * len(motion)
+    # Their own streams, so that the other views are the same with and without source views.
+    source_rng = np.random.default_rng([config.seed, 15])
+    source_sampler = CameraSampler(camera, seed=np.random.default_rng([config.seed, 16]))
 
     generator = None
     if learned.sum() > 0:
@@ -111,6 +120,14 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
 
     for i, seq in enumerate(motion):
         joints_all = np.asarray(seq["joints_3d"], dtype=np.float64)
+        if source_cameras[i] is not None:
+            joints = augment_bone_lengths(joints_all[None], source_rng, config.bone_global, config.bone_per_bone)[0]
+            cam = source_cameras[i]
+            if cam.world_to_camera(joints)[..., 2].min() < config.bounds.min_depth:
+                cam = source_sampler.sample(joints)
+                info["source_fallbacks"] += 1
+            add(f"{seq['name']}/src", seq["source"], joints, cam, rates[i])
+            info["source_views"] += 1
         for k in range(config.cameras_per_sequence):
             joints = augment_bone_lengths(joints_all[None], rng, config.bone_global, config.bone_per_bone)[0]
             if k >= learned[i]:
@@ -151,6 +168,23 @@ def project_motion(motion: MotionSet, real_2d: MotionSet | None, config: Project
                                      fps=motion.fps, attrs={"project": {k: v for k, v in info.items()
                                                                         if k != "gan_history"}})
     return ProjectResult(pairs, info)
+
+
+SOURCE_CAMERA_FIELDS = ("camera_intrinsics", "camera_image_size", "camera_rotation", "camera_translation")
+
+
+def _source_cameras(motion: MotionSet) -> list[Camera | None]:
+    """Per sequence, the camera it was estimated from, or ``None`` where the store has none
+    (fields missing, not finite, or no focal length: motion joined from stores without cameras)."""
+    if not all(k in motion.sequences for k in SOURCE_CAMERA_FIELDS):
+        return [None] * len(motion)
+    fields = [np.asarray(motion.sequences[k], dtype=np.float64) for k in SOURCE_CAMERA_FIELDS]
+    cameras = []
+    for i in range(len(motion)):
+        values = [f[i] for f in fields]
+        finite = all(np.isfinite(v).all() for v in values)
+        cameras.append(Camera(*values) if finite and values[0][0] > 0 else None)
+    return cameras
 
 
 def empty_pairs() -> MotionSet:
@@ -229,6 +263,7 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
     if isinstance(motion_paths, (str, Path)):
         motion_paths = [motion_paths]
     pieces, cut = [], {}
+    keep_sequences = ("fps",) + (SOURCE_CAMERA_FIELDS if config.project.source_view else ())
     for i, path in enumerate(motion_paths):
         available = _fields(path)
         if "joints_3d" not in available:
@@ -239,7 +274,15 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         if len(motion_paths) > 1:
             motion.names = [f"{i}:{n}" for n in motion.names]
         motion.frames = {"joints_3d": motion.frames["joints_3d"]}
-        motion.sequences = {k: v for k, v in motion.sequences.items() if k == "fps"}
+        motion.sequences = {k: v for k, v in motion.sequences.items() if k in keep_sequences}
+        if config.project.source_view:
+            # Motion without the camera it came from (hallucinated, procedural) joins with
+            # all-zero cameras (no focal length), which get no source view.
+            shapes = {"camera_intrinsics": (4,), "camera_image_size": (2,), "camera_rotation": (3, 3),
+                      "camera_translation": (3,)}
+            if not all(k in motion.sequences for k in SOURCE_CAMERA_FIELDS):
+                for k in SOURCE_CAMERA_FIELDS:
+                    motion.sequences[k] = np.zeros((len(motion),) + shapes[k])
         if len(motion):
             pieces.append(motion)
     real = read_store(real_2d_path) if real_2d_path is not None else None

@@ -159,3 +159,43 @@ def test_round_zero_projects_with_its_own_view_count(tmp_path, clips, real_2d):
     assert learned[0] > 0 and learned[1] == 0
     with pytest.raises(InputError, match="cameras_per_sequence must be at least 1"):
         project_motion(clips, None, dataclasses.replace(config.project, cameras_per_sequence=0), progress=False)
+
+
+def test_source_view_sees_the_motion_through_the_camera_it_was_estimated_from(tmp_path, clips):
+    import dataclasses
+
+    from posetriplet.config import load_config
+    from posetriplet.projector.project import project_files
+    from posetriplet.store import MotionSet, read_store, write_store
+    from posetriplet.views import camera_fields
+
+    sampler = CameraSampler(seed=3)
+    cameras = [sampler.sample(seq["joints_3d"]) for seq in clips]
+    estimated = MotionSet(list(clips.names), clips.lengths, {"joints_3d": clips.frames["joints_3d"]},
+                          {"fps": clips.sequence_fps(), **camera_fields(cameras)})
+    # The body walked into the camera: that sequence's source view falls back to a heuristic camera.
+    estimated.sequences["camera_translation"][2] -= np.array([0.0, 0.0, 50.0])
+    write_store(tmp_path / "imitated.zarr", estimated)
+    procedural = MotionSet(["p"], [30], {"joints_3d": clips.frames["joints_3d"][:30]}, {"fps": np.array([30.0])})
+    write_store(tmp_path / "procedural.zarr", procedural)
+
+    config = load_config("smoke")
+    base = dataclasses.replace(config.project, cameras_per_sequence=2, learned_fraction=0.0, source_view=False)
+    config = dataclasses.replace(config, project=base)
+    plain = project_files(tmp_path / "imitated.zarr", None, tmp_path / "plain.zarr", config, progress=False)
+    config = dataclasses.replace(config, project=dataclasses.replace(base, source_view=True))
+    result = project_files([tmp_path / "imitated.zarr", tmp_path / "procedural.zarr"], None,
+                           tmp_path / "src.zarr", config, progress=False)
+    assert result.info["source_views"] == 3 and result.info["source_fallbacks"] == 1
+    pairs = read_store(tmp_path / "src.zarr")
+    names = [n for n in pairs.names if n.endswith("/src")]
+    assert names == ["0:walk/src", "0:kick/src", "0:dance_a/src"]  # none for the procedural motion
+    for name, cam in zip(names[:2], cameras[:2]):
+        seq = pairs.sequence(name)
+        np.testing.assert_allclose(cam.project(seq["joints_3d"]), seq["joints_2d"], atol=1e-2)
+        np.testing.assert_allclose(pairs.cameras()[pairs.index(name)].rotation, cam.rotation)
+    assert (pairs.sequence(names[2])["joints_3d_camera"][..., 2] >= 1.0).all()
+    # The other views are the ones projected without source views.
+    others = read_store(tmp_path / "plain.zarr")
+    for name in plain.pairs.names:
+        np.testing.assert_array_equal(pairs.sequence(f"0:{name}")["joints_2d"], others.sequence(name)["joints_2d"])
