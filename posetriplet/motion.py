@@ -63,6 +63,38 @@ def fill_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarra
     return x, valid
 
 
+def repair_low_confidence(joints_2d: np.ndarray, confidence: np.ndarray, lengths, threshold: float
+                          ) -> tuple[np.ndarray, int]:
+    """Treat 2D joints with ``confidence < threshold`` as missing and interpolate them over
+    time (:func:`fill_gaps`, any gap length), sequence by sequence.
+
+    Args:
+        joints_2d: ``(F, J, 2)`` keypoints of concatenated sequences.
+        confidence: ``(F, J)`` detector confidences.
+        lengths: frames per sequence (summing to ``F``).
+        threshold: confidences below it are repaired; 0 repairs nothing.
+
+    Returns:
+        ``(repaired, count)``: the keypoints (a copy) and how many joints were replaced. A joint
+        below the threshold in every frame of a sequence is left as it is (nothing to
+        interpolate from).
+    """
+    out = np.array(joints_2d, dtype=np.float64, copy=True)
+    if threshold <= 0:
+        return out.astype(np.asarray(joints_2d).dtype), 0
+    confidence = np.asarray(confidence)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    count = 0
+    for a, b in zip(offsets[:-1], offsets[1:]):
+        valid = confidence[a:b] >= threshold
+        valid[:, ~valid.any(axis=0)] = True  # nothing to interpolate from: keep the detection
+        if valid.all():
+            continue
+        count += int((~valid).sum())
+        out[a:b], _ = fill_gaps(out[a:b], valid, max_gap=b - a)
+    return out.astype(np.asarray(joints_2d).dtype), count
+
+
 def _longest_gap(missing: np.ndarray) -> tuple[int, int]:
     longest, start, run, run_start = 0, 0, 0, 0
     for i, m in enumerate(missing):

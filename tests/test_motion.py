@@ -43,3 +43,32 @@ def test_fill_gaps_rejects_long_gaps_and_missing_joints():
     valid[:, 12] = False
     with pytest.raises(ValueError, match="l_elbow is missing in every frame"):
         fill_gaps(x, valid, max_gap=4)
+
+
+def test_repair_low_confidence_interpolates_only_the_unsure_joints_of_each_sequence():
+    from posetriplet.motion import repair_low_confidence
+
+    t = np.arange(10, dtype=np.float64)
+    truth = np.stack([np.stack([t * (j + 1), -t], axis=-1) for j in range(3)], axis=1)  # (10, 3, 2) linear
+    keypoints = np.concatenate([truth, truth + 100.0])  # two sequences of 10 frames
+    confidence = np.ones((20, 3))
+    keypoints[4, 1] = [500.0, 500.0]  # an outlier the detector was unsure of
+    confidence[4, 1] = 0.2
+    keypoints[0, 2] = [-300.0, 7.0]  # at a sequence start: held from the next sure frame
+    confidence[0, 2] = 0.1
+    keypoints[15, 0] = [900.0, 900.0]  # confidently wrong: a repair cannot know
+    confidence[15, 0] = 0.95
+    confidence[10:, 2] = 0.3  # unsure in every frame of the second sequence: left as it is
+    repaired, count = repair_low_confidence(keypoints.astype(np.float32), confidence, [10, 10], 0.5)
+    assert count == 2 and repaired.dtype == np.float32
+    np.testing.assert_allclose(repaired[4, 1], truth[4, 1], atol=1e-4)
+    np.testing.assert_allclose(repaired[0, 2], truth[1, 2], atol=1e-4)
+    np.testing.assert_array_equal(repaired[15, 0], keypoints[15, 0])
+    np.testing.assert_array_equal(repaired[10:, 2], keypoints[10:, 2])
+    untouched = np.ones((20, 3), bool)
+    untouched[[4, 0], [1, 2]] = False
+    np.testing.assert_array_equal(repaired[untouched], keypoints[untouched].astype(np.float32))
+    # The first sequence's frames never borrow from the second's.
+    np.testing.assert_allclose(repaired[9], keypoints[9], atol=1e-4)
+    off, none = repair_low_confidence(keypoints, confidence, [10, 10], 0.0)
+    assert none == 0 and np.array_equal(off, keypoints)

@@ -60,6 +60,12 @@ class EstimatorConfig:
     Measured on round-2 estimates of the unlabeled 2D: P1 / P2 109.2 / 76.9 mm unfiltered,
     108.9 / 76.9 with 1 frame, 109.9 / 78.4 with 2; jitter 2,947 -> 415 m/s^3 (clean mocap:
     a few hundred), so the imitator gets a reference it can follow."""
+    min_confidence: float = 0.0
+    """At inference, a 2D joint whose detector confidence is below this counts as missing: it
+    is replaced by linear interpolation over time from the same joint's frames at or above it
+    (nearest such frame at the ends; a joint below it in every frame is left as it is). 0: off.
+    Training inputs are not repaired (the reprojection term weights each joint by its
+    confidence instead). docs/estimator.md, "Low-confidence joints at inference"."""
     chunk_frames: int = 8192
     """Inference runs long sequences in chunks of this many output frames (bounds memory)."""
     world: WorldConfig = field(default_factory=WorldConfig)

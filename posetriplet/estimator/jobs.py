@@ -21,6 +21,7 @@ import numpy as np
 from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
+from ..motion import repair_low_confidence
 from ..store import MotionSet, atomic_path, make_provenance, read_store, read_store_fields, write_store
 from .augment import resolve_input_jitter
 from .checkpoint import load_checkpoint, save_checkpoint
@@ -108,7 +109,7 @@ def train_pairs(pairs: MotionSet, config: Config, test: MotionSet | None = None,
                                    f"{model.config.channels} channels; the config asks for "
                                    f"{est.filter_widths} and {est.channels}")
         model.config = dataclasses.replace(model.config, dropout=est.dropout, test_flip=est.test_flip,
-                                           smoothing=est.smoothing,
+                                           smoothing=est.smoothing, min_confidence=est.min_confidence,
                                            world=est.world, chunk_frames=est.chunk_frames,
                                            num_threads=est.num_threads)
         model.dropout = est.dropout
@@ -282,7 +283,13 @@ def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=No
     the input's ``joints_2d``/``confidence``, and per-sequence cameras whose extrinsics
     relate the two frames (the input's when known, else the recovered ones)."""
     world_config = world_config or model.config.world
-    slopes = np.split(ray_slopes(motion, source), motion.offsets[1:-1])
+    lifted, repaired = motion, 0
+    if model.config.min_confidence > 0 and "confidence" in motion.frames:
+        joints_2d, repaired = repair_low_confidence(motion.frames["joints_2d"], motion.frames["confidence"],
+                                                    motion.lengths, model.config.min_confidence)
+        lifted = MotionSet(list(motion.names), motion.lengths, {**motion.frames, "joints_2d": joints_2d},
+                           motion.sequences, list(motion.sources), motion.fps)
+    slopes = np.split(ray_slopes(lifted, source), motion.offsets[1:-1])
     camera_frame = estimate_sequences(model, slopes, source, motion.names, progress=progress)
     rotations, translations, worlds, ups = [], [], [], []
     seq = motion.sequences
@@ -304,7 +311,7 @@ def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=No
     sequences = {k: v for k, v in seq.items() if k in ("fps", "camera_intrinsics", "camera_image_size")}
     sequences["camera_rotation"] = np.stack(rotations)
     sequences["camera_translation"] = np.stack(translations)
-    attrs = {"up_direction": dict(zip(motion.names, ups))}
+    attrs = {"up_direction": dict(zip(motion.names, ups)), "low_confidence_repaired": repaired}
     return MotionSet(list(motion.names), motion.lengths, frames, sequences, list(motion.sources), motion.fps, attrs)
 
 
@@ -324,6 +331,7 @@ def estimate_files(model_path: str | Path, input_path: str | Path, out: str | Pa
     if config is not None:
         model.config = dataclasses.replace(model.config, test_flip=config.estimator.test_flip,
                                            smoothing=config.estimator.smoothing,
+                                           min_confidence=config.estimator.min_confidence,
                                            chunk_frames=config.estimator.chunk_frames, world=config.estimator.world,
                                            num_threads=config.estimator.num_threads)
     if test_flip is not None:

@@ -91,3 +91,31 @@ def test_bad_keypoints_raise_input_error():
         check_keypoints(x, "in.npz", "a")
     with pytest.raises(InputError, match="zero-length"):
         check_keypoints(np.zeros((0, 17, 2)), "in.npz")
+
+
+def test_low_confidence_joints_are_repaired_before_lifting():
+    from posetriplet.camera import CameraSampler
+    from posetriplet.estimator.jobs import estimate_motion
+    from posetriplet.formats.demo import load_demo_mocap
+    from posetriplet.views import view_motion
+
+    clips = load_demo_mocap()
+    seen = view_motion(clips.select([clips.index("walk")]), CameraSampler(seed=2), 1, keep_3d=False)
+    clean_2d = seen.frames["joints_2d"].copy()
+    noisy = seen.frames["joints_2d"].copy()
+    noisy[10:13, 4] += 150.0  # three frames of a knee locked onto something else
+    seen.frames["joints_2d"] = noisy
+    seen.frames["confidence"] = np.ones(noisy.shape[:2], np.float32)
+    seen.frames["confidence"][10:13, 4] = 0.1
+    model = random_model((3, 3, 3))
+    model.config = dataclasses.replace(model.config, smoothing=0.0, min_confidence=0.0)
+    raw = estimate_motion(model, seen, progress=False)
+    model.config = dataclasses.replace(model.config, min_confidence=0.5)
+    repaired = estimate_motion(model, seen, progress=False)
+    seen.frames["joints_2d"] = clean_2d
+    model.config = dataclasses.replace(model.config, min_confidence=0.0)
+    clean = estimate_motion(model, seen, progress=False)
+    off = lambda m: np.abs(m.frames["joints_3d_camera"] - clean.frames["joints_3d_camera"]).max()  # noqa: E731
+    assert repaired.attrs["low_confidence_repaired"] == 3 and raw.attrs["low_confidence_repaired"] == 0
+    assert off(repaired) < 0.2 * off(raw)
+    np.testing.assert_array_equal(repaired.frames["joints_2d"], noisy)  # the store keeps what was detected
