@@ -33,6 +33,8 @@ imitator:
   controller: {leg_support: 1.0}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
 # minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
+# Joints the detector is less than 0.7 sure of are interpolated over time before lifting:
+# each of four estimators 0.3-0.7 mm P1 closer on the unlabeled clips' hidden 3D (docs/estimator.md).
 estimator: {channels: 256, filter_widths: [3, 3, 3], min_confidence: 0.7}
 # Half a batch of the real unlabeled 2D joins every step (reprojection + bone-length terms):
 # measured on round 0, test P1 119.3 -> 114.6 mm and the root error 943 -> 324 mm.

@@ -25,7 +25,7 @@ def register(subparsers) -> None:
     p.add_argument("--model", required=True, type=Path, help="estimator checkpoint (.pt)")
     p.add_argument("--input", required=True, type=Path, help="2D keypoints: keypoint .npz or motion store")
     p.add_argument("--out", required=True, type=Path, help="output .npz or motion store (.zarr)")
-    p.add_argument("--profile", help="config profile for test-time flip and world recovery "
+    p.add_argument("--profile", help="config profile for test-time flip, low-confidence repair and world recovery "
                                      "(default: the checkpoint's own settings)")
     p.add_argument("--no-flip", action="store_true", help="disable test-time flip averaging")
     p.set_defaults(func=cmd_estimate)

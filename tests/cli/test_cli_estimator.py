@@ -58,7 +58,8 @@ def test_estimate_bad_input(run, tmp_path, oracle):
 def test_estimate_keypoints_of_joints_behind_the_camera(run, tmp_path, oracle):
     """The issue's case: 2D keypoints of 10^7 px. In a keypoint npz they count as missing
     (repaired when the run is short, a one-line error naming sequence, joint and frames when
-    long); in a store that bypassed the importer the estimator refuses them by frame."""
+    long); in a store that bypassed the importer they are repaired where their confidence says
+    so, and the estimator refuses them by frame where it does not."""
     from posetriplet.formats import load_motion
     from posetriplet.store import write_store
 
@@ -83,6 +84,14 @@ def test_estimate_keypoints_of_joints_behind_the_camera(run, tmp_path, oracle):
 
     bypassed = load_motion(short)
     bypassed.frames["joints_2d"][8:11, 16] = 1e7
+    # Marked missing (confidence 0, as the importer marks them): repaired before lifting
+    # (estimator.min_confidence of the profile the model was trained with).
+    write_store(tmp_path / "unsure.zarr", bypassed)
+    code, _, err = run("estimate", "--model", oracle, "--input", tmp_path / "unsure.zarr", "--out", tmp_path / "u.npz")
+    assert code == 0, err
+    assert np.abs(np.load(tmp_path / "u.npz")["poses_3d/a"]).max() < 100
+    # Reported with full confidence: nothing to repair, and the estimator refuses them by frame.
+    bypassed.frames["confidence"][8:11, 16] = 1.0
     write_store(tmp_path / "raw.zarr", bypassed)
     code, _, err = run("estimate", "--model", oracle, "--input", tmp_path / "raw.zarr", "--out", tmp_path / "r.npz")
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
