@@ -65,8 +65,9 @@ def fill_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarra
 
 def repair_low_confidence(joints_2d: np.ndarray, confidence: np.ndarray, lengths, threshold: float
                           ) -> tuple[np.ndarray, int]:
-    """Treat 2D joints with ``confidence < threshold`` as missing and interpolate them over
-    time (:func:`fill_gaps`, any gap length), sequence by sequence.
+    """Treat 2D joints with ``confidence < threshold`` as missing and interpolate them linearly
+    over time from the same joint's frames at or above it (nearest such frame at the ends, as
+    :func:`fill_gaps` does; any gap length), sequence by sequence.
 
     Args:
         joints_2d: ``(F, J, 2)`` keypoints of concatenated sequences.
@@ -75,24 +76,28 @@ def repair_low_confidence(joints_2d: np.ndarray, confidence: np.ndarray, lengths
         threshold: confidences below it are repaired; 0 repairs nothing.
 
     Returns:
-        ``(repaired, count)``: the keypoints (a copy) and how many joints were replaced. A joint
-        below the threshold in every frame of a sequence is left as it is (nothing to
-        interpolate from).
+        ``(repaired, count)``: the keypoints (a copy, same dtype) and how many joints were
+        replaced. A joint with no finite frame at or above the threshold in a sequence is left
+        as it is (nothing to interpolate from), and so are non-finite values of sure joints:
+        the estimator's input check reports those.
     """
+    dtype = np.asarray(joints_2d).dtype
     out = np.array(joints_2d, dtype=np.float64, copy=True)
     if threshold <= 0:
-        return out.astype(np.asarray(joints_2d).dtype), 0
+        return out.astype(dtype), 0
     confidence = np.asarray(confidence)
+    finite = np.isfinite(out).all(axis=-1)
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     count = 0
     for a, b in zip(offsets[:-1], offsets[1:]):
-        valid = confidence[a:b] >= threshold
-        valid[:, ~valid.any(axis=0)] = True  # nothing to interpolate from: keep the detection
-        if valid.all():
-            continue
-        count += int((~valid).sum())
-        out[a:b], _ = fill_gaps(out[a:b], valid, max_gap=b - a)
-    return out.astype(np.asarray(joints_2d).dtype), count
+        low = confidence[a:b] < threshold
+        sure = ~low & finite[a:b]
+        t = np.arange(b - a)
+        for j in np.flatnonzero(low.any(axis=0) & sure.any(axis=0)):
+            for d in range(out.shape[-1]):
+                out[a:b][low[:, j], j, d] = np.interp(t[low[:, j]], t[sure[:, j]], out[a:b][sure[:, j], j, d])
+            count += int(low[:, j].sum())
+    return out.astype(dtype), count
 
 
 def _longest_gap(missing: np.ndarray) -> tuple[int, int]:

@@ -72,3 +72,7 @@ def test_repair_low_confidence_interpolates_only_the_unsure_joints_of_each_seque
     np.testing.assert_allclose(repaired[9], keypoints[9], atol=1e-4)
     off, none = repair_low_confidence(keypoints, confidence, [10, 10], 0.0)
     assert none == 0 and np.array_equal(off, keypoints)
+    # A NaN where the detector was sure is not repaired: the estimator's input check reports it.
+    keypoints[6, 0] = np.nan
+    kept, _ = repair_low_confidence(keypoints, confidence, [10, 10], 0.5)
+    assert np.isnan(kept[6, 0]).all() and np.isfinite(np.delete(kept, 6, axis=0)[:, :2]).all()
