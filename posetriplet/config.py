@@ -66,7 +66,10 @@ class Config:
     """The whole resolved configuration of a run."""
 
     seed: int = 0
-    """Global seed; each stage derives its own streams from it."""
+    """Seed of the imitator (PPO, its environments, rollouts). The other stages have their
+    own: ``prepare.seed`` (the demo data), ``bootstrap.seed``, ``project.seed``, ``train.seed``
+    (also the oracle's), ``hallucinate.train.seed`` and ``hallucinate.generate.seed``; another
+    draw of the whole loop on the same data sets all but ``prepare.seed``."""
     camera: CameraSamplerConfig = field(default_factory=CameraSamplerConfig)
     prepare: PrepareConfig = field(default_factory=PrepareConfig)
     bootstrap: BootstrapConfig = field(default_factory=BootstrapConfig)
