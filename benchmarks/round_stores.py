@@ -57,8 +57,11 @@ def run(job) -> dict:
     torch.set_num_threads(1)
     pairs = stores(artifacts, round_, variant)
     tag = "".join(f"_{k}{v}" for k, v in sorted(train.items()))
+    # One torch thread per process unless --train says otherwise: the profile's two threads in
+    # each of two processes spin-wait against each other on two cores (pair_views.py measured
+    # 38 min a model against 6-12).
     return retrain_and_score(pairs, out / f"r{round_}_{variant.replace('+', '_')}{tag}.pt",
-                             load_config("default", {"train": train}), artifacts, round_,
+                             load_config("default", {"train": {"num_threads": 1, **train}}), artifacts, round_,
                              {"round": round_, "variant": variant, "train": train,
                               "stores": [str(p.relative_to(artifacts)) for p in pairs]})
 
