@@ -2,6 +2,8 @@
 (no imitator), or both, retrained on a finished demo run's stores.
 
     python benchmarks/round1_sources.py ARTIFACTS OUT_DIR [--variants imitated,estimates,both]
+        [--train '{"seed": 1}'] [--project '{"seed": 1}']   (settings for every variant: the
+        estimator's training; the projection of the estimates, e.g. a run's own project.seed)
 
 - ``imitated``: rounds 0 and 1's pairs, as ``train_r1`` trains (the round-1 pairs project the
   imitated motion);
@@ -31,10 +33,12 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from input_noise import train_settings  # noqa: E402
+
 VARIANTS = ("imitated", "estimates", "both")
 
 
-def estimate_pairs(artifacts: Path, out: Path) -> Path:
+def estimate_pairs(artifacts: Path, out: Path, project: dict | None = None) -> Path:
     """Round 1's estimates projected as ``project_r1`` projects the imitated motion (written once)."""
     from posetriplet.config import load_config
     from posetriplet.projector.project import project_files
@@ -42,7 +46,8 @@ def estimate_pairs(artifacts: Path, out: Path) -> Path:
     path = out / "estimate_pairs.zarr"
     if not path.exists():
         project_files(artifacts / "round_1" / "estimated.zarr", artifacts / "data" / "train_2d.zarr", path,
-                      load_config("default"), round=1, info_out=out / "estimate_pairs.json", progress=False)
+                      load_config("default", {"project": project or {}}), round=1,
+                      info_out=out / "estimate_pairs.json", progress=False)
     return path
 
 
@@ -54,13 +59,19 @@ def pair_stores(artifacts: Path, out: Path, variant: str) -> list[Path]:
 
 
 def run(job) -> dict:
-    artifacts, out, variant = job
+    artifacts, out, variant, train = job
+    import torch
     from input_noise import retrain_and_score
 
     from posetriplet.config import load_config
 
-    return retrain_and_score(pair_stores(artifacts, out, variant), out / f"r1_{variant}.pt", load_config("default"),
-                             artifacts, 1, {"variant": variant})
+    # One torch thread per process, two processes at a time (the profile's two threads each
+    # spin-wait against each other on two cores).
+    torch.set_num_threads(1)
+    tag = "".join(f"_{k}{v}" for k, v in sorted(train.items()))
+    return retrain_and_score(pair_stores(artifacts, out, variant), out / f"r1_{variant}{tag}.pt",
+                             load_config("default", {"train": {"num_threads": 1, **train}}),
+                             artifacts, 1, {"variant": variant, "train": train})
 
 
 def main():
@@ -68,7 +79,16 @@ def main():
     parser.add_argument("artifacts", type=Path)
     parser.add_argument("out", type=Path)
     parser.add_argument("--variants", default=",".join(VARIANTS))
+    parser.add_argument("--train", default="{}", help="JSON of train settings for every variant, e.g. '{\"seed\": 1}'")
+    parser.add_argument("--project", default="{}", help="JSON of project settings for the estimates' pairs")
     args = parser.parse_args()
+    train = train_settings(args.train)
+    try:
+        project = json.loads(args.project)
+    except json.JSONDecodeError as e:
+        sys.exit(f"--project: not JSON ({e})")
+    if not isinstance(project, dict):
+        sys.exit("--project: must be a JSON object of project settings, e.g. '{\"seed\": 1}'")
     variants = [v for v in args.variants.split(",") if v]
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:
@@ -79,11 +99,11 @@ def main():
         if not (artifacts / needed).exists():
             sys.exit(f"{artifacts / needed}: missing; run `make demo` first (rounds 0 and 1)")
     out.mkdir(parents=True, exist_ok=True)
-    estimate_pairs(artifacts, out)  # written once, before the workers read it
+    estimate_pairs(artifacts, out, project)  # written once, before the workers read it
     # spawn, not fork: the projection above ran torch's thread pool, which a forked worker
     # inherits locked (the workers then hang at 0 CPU).
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(run, [(artifacts, out, v) for v in variants]))
+        results = list(pool.map(run, [(artifacts, out, v, train) for v in variants]))
     print(json.dumps({"artifacts": str(artifacts), "results": results}))
 
 
