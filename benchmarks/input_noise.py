@@ -53,16 +53,16 @@ def scores(model: Path, artifacts: Path, config) -> dict:
             "test_p1": test["mpjpe"], "test_p2": test["pa_mpjpe"]}
 
 
-def train_settings(text: str) -> dict:
-    """The ``--train`` option of the retraining benchmarks: a JSON object of ``train`` settings
-    for every variant (e.g. ``'{"seed": 1}'``); exits with a one-line error otherwise."""
+def train_settings(text: str, option: str = "--train", section: str = "train") -> dict:
+    """A JSON-object option of the retraining benchmarks (``--train`` by default: ``train``
+    settings for every variant, e.g. ``'{"seed": 1}'``); exits with a one-line error otherwise."""
     try:
-        train = json.loads(text)
+        settings = json.loads(text)
     except json.JSONDecodeError as e:
-        sys.exit(f"--train: not JSON ({e})")
-    if not isinstance(train, dict):
-        sys.exit("--train: must be a JSON object of train settings, e.g. '{\"seed\": 1}'")
-    return train
+        sys.exit(f"{option}: not JSON ({e})")
+    if not isinstance(settings, dict):
+        sys.exit(f"{option}: must be a JSON object of {section} settings, e.g. '{{\"seed\": 1}}'")
+    return settings
 
 
 def retrain_and_score(pairs: list[Path], model: Path, config, artifacts: Path, round_: int, label: dict) -> dict:

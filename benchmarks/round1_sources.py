@@ -82,13 +82,7 @@ def main():
     parser.add_argument("--train", default="{}", help="JSON of train settings for every variant, e.g. '{\"seed\": 1}'")
     parser.add_argument("--project", default="{}", help="JSON of project settings for the estimates' pairs")
     args = parser.parse_args()
-    train = train_settings(args.train)
-    try:
-        project = json.loads(args.project)
-    except json.JSONDecodeError as e:
-        sys.exit(f"--project: not JSON ({e})")
-    if not isinstance(project, dict):
-        sys.exit("--project: must be a JSON object of project settings, e.g. '{\"seed\": 1}'")
+    train, project = train_settings(args.train), train_settings(args.project, "--project", "project")
     variants = [v for v in args.variants.split(",") if v]
     unknown = sorted(set(variants) - set(VARIANTS))
     if unknown:

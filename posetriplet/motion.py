@@ -45,7 +45,6 @@ def fill_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarra
     """
     x = np.array(x, dtype=np.float64, copy=True)
     valid = np.asarray(valid, dtype=bool) & np.isfinite(x).all(axis=-1)
-    t = np.arange(len(x))
     names = skeleton.JOINT_NAMES if x.shape[1] == skeleton.NUM_JOINTS else None
     for j in range(x.shape[1]):
         ok = valid[:, j]
@@ -58,9 +57,16 @@ def fill_gaps(x: np.ndarray, valid: np.ndarray, max_gap: int) -> tuple[np.ndarra
         if longest > max_gap:
             raise ValueError(f"{label} is missing for {longest} frames from frame {start} "
                              f"(at most {max_gap} are interpolated)")
-        for d in range(x.shape[2]):
-            x[~ok, j, d] = np.interp(t[~ok], t[ok], x[ok, j, d])
+        _interpolate_joint(x, j, ~ok, ok)
     return x, valid
+
+
+def _interpolate_joint(x: np.ndarray, j: int, fill: np.ndarray, known: np.ndarray) -> None:
+    """In place: joint ``j`` of ``x`` ``(T, J, D)`` at the frames ``fill``, linearly interpolated
+    over time from the frames ``known`` (nearest known frame before the first / after the last)."""
+    t = np.arange(len(x))
+    for d in range(x.shape[2]):
+        x[fill, j, d] = np.interp(t[fill], t[known], x[known, j, d])
 
 
 def repair_low_confidence(joints_2d: np.ndarray, confidence: np.ndarray, lengths, threshold: float
@@ -92,10 +98,8 @@ def repair_low_confidence(joints_2d: np.ndarray, confidence: np.ndarray, lengths
     for a, b in zip(offsets[:-1], offsets[1:]):
         low = confidence[a:b] < threshold
         sure = ~low & finite[a:b]
-        t = np.arange(b - a)
         for j in np.flatnonzero(low.any(axis=0) & sure.any(axis=0)):
-            for d in range(out.shape[-1]):
-                out[a:b][low[:, j], j, d] = np.interp(t[low[:, j]], t[sure[:, j]], out[a:b][sure[:, j], j, d])
+            _interpolate_joint(out[a:b], j, low[:, j], sure[:, j])
             count += int(low[:, j].sum())
     return out.astype(dtype), count
 
