@@ -35,7 +35,12 @@ imitator:
 # minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
 # Joints the detector is less than 0.7 sure of are interpolated over time before lifting:
 # each of four estimators 0.3-0.7 mm P1 closer on the unlabeled clips' hidden 3D (docs/estimator.md).
-estimator: {channels: 256, filter_widths: [3, 3, 3], min_confidence: 0.7}
+# From round 1 on, the world motion the imitator gets (and so the humanoid it simulates) has the
+# estimates' own mean bone lengths, not Human3.6M S1's: the unlabeled 2D's proportions as the
+# estimator sees them (world.body: estimated; round 0 has no estimates and keeps the default body).
+# Round 1 retrained on a demo run's stores with it: validation P1 5.1 / 6.0 mm and test P1 3.2 / 5.2
+# mm better over two projector draws (docs/coevolution.md, "The humanoid's proportions").
+estimator: {channels: 256, filter_widths: [3, 3, 3], min_confidence: 0.7, world: {body: estimated}}
 # Half a batch of the real unlabeled 2D joins every step (reprojection + bone-length terms):
 # measured on round 0, test P1 119.3 -> 114.6 mm and the root error 943 -> 324 mm.
 # The novel-view realism term (weight 0.1): round-0 P1 / P2 100.5 / 81.6 -> 96.5 / 71.8 mm

@@ -57,12 +57,24 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(joints[..., children, :] - joints[..., parents, :], axis=-1)
 
 
-def median_bone_lengths(joints: np.ndarray) -> np.ndarray:
-    """Per-bone median length over all frames of ``(T, 17, 3)``, made left/right symmetric."""
-    lengths = np.median(bone_lengths(joints).reshape(-1, len(BONES)), axis=0)
+def _symmetric(lengths: np.ndarray) -> np.ndarray:
     child_of_bone = [c for _, c in BONES]
     flipped = [child_of_bone.index(FLIP_PERMUTATION[c]) for c in child_of_bone]
     return 0.5 * (lengths + lengths[flipped])
+
+
+def median_bone_lengths(joints: np.ndarray) -> np.ndarray:
+    """Per-bone median length over all frames of ``(T, 17, 3)``, made left/right symmetric."""
+    return _symmetric(np.median(bone_lengths(joints).reshape(-1, len(BONES)), axis=0))
+
+
+def mean_bone_lengths(joints: np.ndarray) -> np.ndarray:
+    """Per-bone mean length over the finite frames of ``(T, 17, 3)``, made left/right symmetric."""
+    lengths = bone_lengths(np.asarray(joints, dtype=np.float64)).reshape(-1, len(BONES))
+    lengths = lengths[np.isfinite(lengths).all(axis=1)]
+    if not len(lengths):
+        raise ValueError("no frame with every joint finite to measure bone lengths on")
+    return _symmetric(lengths.mean(axis=0))
 
 
 def set_bone_lengths(joints: np.ndarray, lengths: np.ndarray) -> np.ndarray:

@@ -53,15 +53,16 @@ def inbetweening_errors(checkpoint_path, hidden) -> dict:
     return out
 
 
-def clean_motion_falls(policy_path, hidden, config) -> dict:
+def clean_motion_falls(policy_path, hidden, imitated, config) -> dict:
     """The paper's imitator column: falls (``rollout.count_falls``) of the round's policy
-    imitating the unlabeled clips' clean ground-truth motion (one view each)."""
+    imitating the unlabeled clips' clean ground-truth motion (one view each), on the body the
+    round's imitation simulated (``imitated``'s)."""
     from posetriplet.humanoid.retarget import references_from_motion_set
     from posetriplet.imitator.checkpoint import load_checkpoint
-    from posetriplet.imitator.imitate import make_humanoid
+    from posetriplet.imitator.imitate import reference_humanoid
     from posetriplet.imitator.rollout import count_falls, policy_of
 
-    humanoid = make_humanoid(config)
+    humanoid = reference_humanoid(imitated, config)
     views = [i for i, n in enumerate(hidden.names) if n.endswith("/cam0")] or list(range(len(hidden)))
     references = references_from_motion_set(hidden.select(views), humanoid, config.imitator.env.control_fps,
                                             source="hidden 3D")
@@ -97,7 +98,7 @@ def main():
         result["hallucination"] = {"training_steps": made.get("steps"), "training_seconds": made.get("seconds"),
                                    **(made.get("generation") or {})}
     if args.policy:
-        result["imitation"]["clean_motion_falls"] = clean_motion_falls(args.policy, hidden, config_from(args))
+        result["imitation"]["clean_motion_falls"] = clean_motion_falls(args.policy, hidden, imitated, config_from(args))
     if args.hallucinator:
         result.setdefault("hallucination", {})["inbetweening_on_hidden_3d"] = inbetweening_errors(args.hallucinator,
                                                                                                   hidden)

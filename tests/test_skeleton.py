@@ -107,3 +107,18 @@ def test_h36m32_subset_and_layout_dispatch():
         sk.to_h36m17(joints32, "mpii")
     with pytest.raises(ValueError, match="expected 32 joints"):
         sk.h36m32_to_h36m17(np.zeros((1, 17, 3)))
+
+
+def test_mean_bone_lengths_are_symmetric_means_over_finite_frames():
+    rng = np.random.default_rng(3)
+    joints = rng.normal(size=(40, 17, 3))
+    per_frame = sk.bone_lengths(joints)
+    lengths = sk.mean_bone_lengths(joints)
+    child = [c for _, c in sk.BONES]
+    for i, c in enumerate(child):
+        mirror = child.index(sk.FLIP_PERMUTATION[c])
+        assert lengths[i] == pytest.approx(0.5 * (per_frame[:, i].mean() + per_frame[:, mirror].mean()))
+    joints[5, 3] = np.nan  # a broken frame is left out, not averaged in
+    np.testing.assert_allclose(sk.mean_bone_lengths(joints), sk.mean_bone_lengths(np.delete(joints, 5, axis=0)))
+    with pytest.raises(ValueError, match="no frame"):
+        sk.mean_bone_lengths(np.full((3, 17, 3), np.nan))

@@ -38,7 +38,18 @@ class WorldConfig:
     or a nonzero translation: identity + zero is what importers store for "unknown");
     ``False`` always recovers up and ground from the motion."""
     reset_bone_lengths: bool = True
-    """Rebuild every frame with the humanoid's bone lengths (when the stage provides them)."""
+    """Rebuild every frame with the body's bone lengths (when the stage provides them)."""
+    body: str = "humanoid"
+    """Whose bone lengths the world motion is rebuilt with: ``humanoid`` (``imitator.humanoid``'s)
+    or ``estimated`` (the mean over every frame of the estimates themselves, left/right
+    symmetric: the subject's proportions as the estimator sees them in the 2D). Either way the
+    store records them (``attrs["body"]``), and ``imitate`` builds its humanoid with them."""
+
+    def __post_init__(self):
+        if self.body not in ("humanoid", "estimated"):
+            from ..errors import InputError
+
+            raise InputError("estimator.world.body", f"unknown body {self.body!r}: expected humanoid or estimated")
 
 
 @dataclass(frozen=True)

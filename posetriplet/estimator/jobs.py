@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import skeleton
 from ..config import Config, to_dict
 from ..errors import InputError
 from ..formats import load_motion
@@ -279,9 +280,11 @@ def humanoid_body(config: Config) -> tuple[np.ndarray, float]:
 def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=None, source=None,
                     progress: bool = True) -> MotionSet:
     """3D of every sequence of a 2D motion set: ``joints_3d_camera`` (camera frame, absolute),
-    ``joints_3d`` (world frame, Z up, feet on the ground, bones reset to ``bone_lengths``),
-    the input's ``joints_2d``/``confidence``, and per-sequence cameras whose extrinsics
-    relate the two frames (the input's when known, else the recovered ones)."""
+    ``joints_3d`` (world frame, Z up, feet on the ground, bones reset to ``bone_lengths``, or
+    with ``world_config.body == "estimated"`` to the estimates' own mean bone lengths), the
+    input's ``joints_2d``/``confidence``, and per-sequence cameras whose extrinsics relate the
+    two frames (the input's when known, else the recovered ones). ``attrs["body"]`` records
+    the bone lengths the world motion was rebuilt with and where they came from."""
     world_config = world_config or model.config.world
     lifted, repaired = motion, 0
     if model.config.min_confidence > 0 and "confidence" in motion.frames:
@@ -291,6 +294,12 @@ def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=No
                            motion.sequences, list(motion.sources), motion.fps)
     slopes = np.split(ray_slopes(lifted, source), motion.offsets[1:-1])
     camera_frame = estimate_sequences(model, slopes, source, motion.names, progress=progress)
+    body = None
+    if bone_lengths is not None:
+        body = {"bone_lengths": np.asarray(bone_lengths, dtype=np.float64).round(6).tolist(), "from": "humanoid"}
+        if world_config.body == "estimated":
+            bone_lengths = skeleton.mean_bone_lengths(np.concatenate(camera_frame))
+            body = {"bone_lengths": bone_lengths.round(6).tolist(), "from": "estimates"}
     rotations, translations, worlds, ups = [], [], [], []
     seq = motion.sequences
     for i, joints in enumerate(camera_frame):
@@ -312,6 +321,8 @@ def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=No
     sequences["camera_rotation"] = np.stack(rotations)
     sequences["camera_translation"] = np.stack(translations)
     attrs = {"up_direction": dict(zip(motion.names, ups)), "low_confidence_repaired": repaired}
+    if body is not None and world_config.reset_bone_lengths:
+        attrs["body"] = body
     return MotionSet(list(motion.names), motion.lengths, frames, sequences, list(motion.sources), motion.fps, attrs)
 
 

@@ -195,6 +195,9 @@ def hallucinate_files(motion_path, out, model_out, config: Config, *, init=None,
     generated = hallucinate(result.model, clips, hc, hc.train.fps, source=motion_path)
     seconds = time.perf_counter() - start
     generated.attrs["hallucinator"] = {"model": str(model_out), "round": round}
+    if "humanoid" in motion.attrs:
+        # The body the source motion was simulated on, which re-imitation then uses.
+        generated.attrs["humanoid"] = motion.attrs["humanoid"]
     write_store(out, generated, make_provenance(stage, settings, inputs, round))
     sequences = generated.split("joints_3d")
     length = min(30, hc.generate.key_interval * 2)

@@ -45,6 +45,24 @@ def make_humanoid(config: Config):
     return Humanoid(None, config.imitator.humanoid)
 
 
+def reference_humanoid(reference: MotionSet | None, config: Config):
+    """The humanoid ``reference`` is imitated on: built with the bone lengths its store records
+    (``attrs["body"]``, written by the ``estimate`` stage; else the rest pose of
+    ``attrs["humanoid"]``, written by this stage and carried by ``hallucinate``), so that the
+    body has the proportions the motion was made with; without either (round 0, a mocap file)
+    the profile's (:func:`make_humanoid`). The physics settings are always the profile's."""
+    from ..humanoid.model import Humanoid, rest_pose_from_bone_lengths
+
+    attrs = reference.attrs if reference is not None else {}
+    lengths = (attrs.get("body") or {}).get("bone_lengths")
+    rest = (attrs.get("humanoid") or {}).get("rest")
+    if lengths is not None:
+        rest = rest_pose_from_bone_lengths(lengths)
+    if rest is None:
+        return make_humanoid(config)
+    return Humanoid(np.asarray(rest, dtype=np.float64), config.imitator.humanoid)
+
+
 def humanoid_attrs(humanoid) -> dict:
     """What a store records about the humanoid it was simulated on (rebuilt by :func:`humanoid_from_attrs`)."""
     return {"rest": np.asarray(humanoid.rest).round(6).tolist(), "config": to_dict(humanoid.config)}
@@ -124,7 +142,7 @@ def imitate(reference: MotionSet | None, config: Config, *, init_policy: str | P
 
     seed = config.seed if seed is None else seed
     keep_clean_only = config.imitate.keep_clean_only if keep_clean_only is None else keep_clean_only
-    humanoid = make_humanoid(config)
+    humanoid = reference_humanoid(reference, config)
     sim = config.imitator
     references = None
     if reference is not None:

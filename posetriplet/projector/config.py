@@ -74,6 +74,9 @@ class ProjectConfig:
     """Simulated stretches shorter than this (after cutting fail-safe frames) are dropped."""
     fail_safe_margin: int = 5
     """Frames before a fail-safe reset that are cut with it (the humanoid already losing the reference)."""
+    max_tracking_error: float = 0.0
+    """Simulated frames further than this (m, root-relative mean joint distance) from the
+    reference the imitator tracked are cut like fail-safe frames (0 = off)."""
     seed: int = 0
     """Seed of cameras, GAN training and augmentation."""
 

@@ -204,19 +204,36 @@ def _fields(path) -> list[str]:
     return read_store_fields(path)
 
 
-def simulated_segments(motion: MotionSet, min_frames: int, margin: int) -> tuple[MotionSet, dict]:
+def tracking_errors(motion: MotionSet) -> np.ndarray:
+    """Per frame, the root-relative mean joint distance (m) between the simulated ``joints_3d``
+    and the ``reference_joints_3d`` the imitator tracked ``(F,)``: the imitator's own measure
+    of how far it lost its reference, which needs no ground truth."""
+    from .. import metrics
+
+    sim = metrics.root_relative(np.asarray(motion.frames["joints_3d"], dtype=np.float64))
+    ref = metrics.root_relative(np.asarray(motion.frames["reference_joints_3d"], dtype=np.float64))
+    return np.linalg.norm(sim - ref, axis=-1).mean(axis=-1)
+
+
+def simulated_segments(motion: MotionSet, min_frames: int, margin: int,
+                       max_tracking_error: float = 0.0) -> tuple[MotionSet, dict]:
     """The stretches of simulated motion the estimator may learn from.
 
     A fail-safe frame (``fail_safe`` = 1, written by the imitator's rollout) is a copy of the
     reference, not simulation, and the ``margin`` frames before it are the humanoid already
     losing the reference; both are cut out, and each sequence is split at the cuts into
-    ``<name>/seg<i>`` pieces of at least ``min_frames`` frames. Motion without a
-    ``fail_safe`` field passes unchanged. Returns the pieces and counts of what was cut.
+    ``<name>/seg<i>`` pieces of at least ``min_frames`` frames. With ``max_tracking_error`` > 0
+    (m), frames whose :func:`tracking_errors` exceed it are cut too (the humanoid off its
+    reference without having fallen yet); motion without ``reference_joints_3d`` is not
+    filtered. Motion without a ``fail_safe`` field passes unchanged. Returns the pieces and
+    counts of what was cut.
     """
     if "fail_safe" not in motion.frames or not len(motion):
         return motion, {"fail_safe_frames": 0, "cut_frames": 0, "segments": len(motion)}
+    filter_tracking = max_tracking_error > 0 and "reference_joints_3d" in motion.frames
+    off_reference = tracking_errors(motion) > max_tracking_error if filter_tracking else None
     keep_rows, names, sources, lengths, seq_index = [], [], [], [], []
-    fail_total = cut_total = 0
+    fail_total = cut_total = off_total = 0
     offsets = motion.offsets
     for i, name in enumerate(motion.names):
         fail = np.asarray(motion.frames["fail_safe"][offsets[i]:offsets[i + 1]], dtype=bool)
@@ -224,6 +241,10 @@ def simulated_segments(motion: MotionSet, min_frames: int, margin: int) -> tuple
         bad = fail.copy()
         for t in np.flatnonzero(fail):
             bad[max(0, t - margin):t] = True
+        if off_reference is not None:
+            off = off_reference[offsets[i]:offsets[i + 1]] & ~bad
+            off_total += int(off.sum())
+            bad |= off
         good = ~bad
         # Runs of good frames: starts where good begins, stops where it ends.
         edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(np.int8), [0]])))
@@ -237,6 +258,8 @@ def simulated_segments(motion: MotionSet, min_frames: int, margin: int) -> tuple
             lengths.append(b - a)
             seq_index.append(i)
     info = {"fail_safe_frames": fail_total, "cut_frames": int(cut_total), "segments": len(names)}
+    if filter_tracking:
+        info["off_reference_frames"] = off_total
     if not names:
         return motion.select(np.zeros(len(motion), dtype=bool)), info
     rows = np.concatenate(keep_rows)
@@ -268,9 +291,12 @@ def project_files(motion_paths, real_2d_path, out, config, *, round: int | None 
         available = _fields(path)
         if "joints_3d" not in available:
             raise InputError(path, "no joints_3d (world-frame 3D motion) to project")
-        motion = read_store(path, fields=["joints_3d"] + (["fail_safe"] if "fail_safe" in available else []))
+        tracked = config.project.max_tracking_error > 0 and "reference_joints_3d" in available
+        motion = read_store(path, fields=["joints_3d"] + (["fail_safe"] if "fail_safe" in available else [])
+                            + (["reference_joints_3d"] if tracked else []))
         motion, cut[str(path)] = simulated_segments(motion, config.project.min_segment_frames,
-                                                    config.project.fail_safe_margin)
+                                                    config.project.fail_safe_margin,
+                                                    config.project.max_tracking_error)
         if len(motion_paths) > 1:
             motion.names = [f"{i}:{n}" for n in motion.names]
         motion.frames = {"joints_3d": motion.frames["joints_3d"]}

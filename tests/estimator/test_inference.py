@@ -119,3 +119,35 @@ def test_low_confidence_joints_are_repaired_before_lifting():
     assert repaired.attrs["low_confidence_repaired"] == 3 and raw.attrs["low_confidence_repaired"] == 0
     assert off(repaired) < 0.2 * off(raw)
     np.testing.assert_array_equal(repaired.frames["joints_2d"], noisy)  # the store keeps what was detected
+
+
+def test_the_world_motion_gets_the_estimates_own_proportions_when_asked():
+    from posetriplet import skeleton
+    from posetriplet.camera import CameraSampler
+    from posetriplet.errors import InputError
+    from posetriplet.estimator.config import WorldConfig
+    from posetriplet.estimator.jobs import estimate_motion
+    from posetriplet.formats.demo import load_demo_mocap
+    from posetriplet.humanoid.model import DEFAULT_BONE_LENGTHS
+    from posetriplet.views import view_motion
+
+    clips = load_demo_mocap()
+    seen = view_motion(clips.select([clips.index("walk"), clips.index("kick")]), CameraSampler(seed=2), 1,
+                       keep_3d=False)
+    model = random_model((3, 3, 3))
+    default = np.asarray(DEFAULT_BONE_LENGTHS)
+    humanoid = estimate_motion(model, seen, WorldConfig(), default, progress=False)
+    fitted = estimate_motion(model, seen, WorldConfig(body="estimated"), default, progress=False)
+    np.testing.assert_array_equal(fitted.frames["joints_3d_camera"], humanoid.frames["joints_3d_camera"])
+    own = skeleton.mean_bone_lengths(fitted.frames["joints_3d_camera"])
+    assert np.abs(own - default).max() > 0.01  # a random net's proportions are not the humanoid's
+    assert humanoid.attrs["body"] == {"bone_lengths": default.round(6).tolist(), "from": "humanoid"}
+    assert fitted.attrs["body"]["from"] == "estimates"
+    np.testing.assert_allclose(fitted.attrs["body"]["bone_lengths"], own, atol=1e-6)
+    # Every frame of every sequence is rebuilt with the one fitted body.
+    np.testing.assert_allclose(skeleton.bone_lengths(fitted.frames["joints_3d"]),
+                               np.broadcast_to(own, (fitted.num_frames, 16)), atol=1e-5)
+    np.testing.assert_allclose(skeleton.bone_lengths(humanoid.frames["joints_3d"]),
+                               np.broadcast_to(default, (humanoid.num_frames, 16)), atol=1e-5)
+    with pytest.raises(InputError, match="unknown body"):
+        WorldConfig(body="measured")

@@ -43,6 +43,7 @@ def imitated(tmp_path_factory, demo_motion):
     fail[[20, 60]] = 1
     motion.frames["fail_safe"] = fail
     motion.sequences["terminations"] = np.array([0, 1, 1, 0])
+    motion.attrs["humanoid"] = {"rest": np.eye(17, 3).tolist(), "config": {}}  # the body it was simulated on
     write_store(tmp / "imitated.zarr", motion)
     write_store(tmp / "test.zarr", demo_motion.select([demo_motion.index("run")]))
     return tmp
@@ -60,6 +61,7 @@ def test_stage_trains_generates_and_warm_starts(imitated):
     assert prov["stage"] == "hallucinate" and prov["round"] == 2 and "motion" in prov["inputs"]
     assert prov["config"]["hallucinate"]["train"]["steps"] == 4
     assert set(gen.attrs["key_frames"]) == set(gen.names)
+    assert gen.attrs["humanoid"]["rest"] == np.eye(17, 3).tolist()  # re-imitation simulates that body again
     ckpt = load_checkpoint(tmp / "h.pt", "cpu")
     assert ckpt.payload["round"] == 2 and ckpt.config.model.width == 16
     metrics = json.loads((tmp / "h.json").read_text())

@@ -199,3 +199,49 @@ def test_source_view_sees_the_motion_through_the_camera_it_was_estimated_from(tm
     others = read_store(tmp_path / "plain.zarr")
     for name in plain.pairs.names:
         np.testing.assert_array_equal(pairs.sequence(f"0:{name}")["joints_2d"], others.sequence(name)["joints_2d"])
+
+
+def _imitated_like(reference, offset_frames, fail_frames=()):
+    """A one-sequence imitated store: the reference itself, moved 0.3 m off it (all joints
+    but the root, so root-relative) on ``offset_frames``, with fail-safe flags."""
+    from posetriplet.store import MotionSet
+
+    n = len(reference)
+    sim = reference.copy()
+    sim[np.asarray(offset_frames, dtype=int), 1:] += np.array([0.3, 0.0, 0.0])
+    fail = np.zeros(n, np.uint8)
+    fail[list(fail_frames)] = 1
+    return MotionSet.from_sequences(["s"], [{"joints_3d": sim, "reference_joints_3d": reference, "fail_safe": fail}],
+                                    per_sequence={"fps": np.array([30.0])}, fps=30.0)
+
+
+def test_simulated_segments_cut_fail_safe_frames_with_their_margin(clips):
+    from posetriplet.projector.project import simulated_segments
+
+    reference = load_demo_mocap().sequence("spin")["joints_3d"][:60].astype(np.float64)
+    motion = _imitated_like(reference, [], fail_frames=[30])
+    pieces, info = simulated_segments(motion, min_frames=10, margin=5)
+    assert pieces.names == ["s/seg0", "s/seg1"] and list(pieces.lengths) == [25, 29]
+    assert info == {"fail_safe_frames": 1, "cut_frames": 6, "segments": 2}
+
+
+def test_frames_off_the_reference_are_cut_only_when_asked(clips):
+    from posetriplet.projector.project import simulated_segments, tracking_errors
+
+    reference = load_demo_mocap().sequence("spin")["joints_3d"][:60].astype(np.float64)
+    motion = _imitated_like(reference, range(20, 28))
+    errors = tracking_errors(motion)
+    assert np.allclose(errors[20:28], 0.3 * 16 / 17) and np.allclose(np.delete(errors, range(20, 28)), 0.0)
+    unfiltered, info = simulated_segments(motion, min_frames=10, margin=5)
+    assert unfiltered.names == ["s"] and info["cut_frames"] == 0 and "off_reference_frames" not in info
+    # A threshold above the offset keeps everything; below it cuts the 8 frames, and the piece
+    # after them (32 frames) and before them (20) both stay.
+    kept, info = simulated_segments(motion, min_frames=10, margin=5, max_tracking_error=0.3)
+    assert kept.names == ["s"] and info["off_reference_frames"] == 0
+    cut, info = simulated_segments(motion, min_frames=10, margin=5, max_tracking_error=0.2)
+    assert list(cut.lengths) == [20, 32] and info["off_reference_frames"] == 8 and info["cut_frames"] == 8
+    np.testing.assert_array_equal(cut.frames["joints_3d"][:20], reference[:20])
+    # Motion without the reference it tracked (procedural, hallucinated before imitation) is not filtered.
+    del motion.frames["reference_joints_3d"]
+    same, info = simulated_segments(motion, min_frames=10, margin=5, max_tracking_error=0.2)
+    assert same.names == ["s"] and "off_reference_frames" not in info

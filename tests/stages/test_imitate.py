@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from posetriplet import skeleton
 from posetriplet.formats.bvh import read_bvh
 from posetriplet.formats.demo import load_demo_mocap
 from posetriplet.imitator.checkpoint import load_checkpoint
@@ -24,6 +25,9 @@ def test_imitate_stage_smoke_with_warm_start(tmp_path):
     rng = np.random.default_rng(0)
     reference.frames["joints_3d"] = (reference.frames["joints_3d"]
                                      + rng.normal(0, 0.02, reference.frames["joints_3d"].shape)).astype(np.float32)
+    # as the estimate stage records it: the body the motion's bones were rebuilt with
+    body = skeleton.median_bone_lengths(reference.frames["joints_3d"])
+    reference.attrs["body"] = {"bone_lengths": body.tolist(), "from": "estimates"}
     write_store(tmp_path / "ref.zarr", reference)
 
     def stage(tag, *extra):
@@ -42,6 +46,8 @@ def test_imitate_stage_smoke_with_warm_start(tmp_path):
     for arr in motion.frames.values():
         assert np.isfinite(arr).all()
     assert motion.attrs["provenance"]["stage"] == "imitate"
+    # the humanoid was built with the reference's recorded proportions, not the default body's
+    np.testing.assert_allclose(skeleton.bone_lengths(np.asarray(motion.attrs["humanoid"]["rest"])), body, atol=1e-5)
     assert ckpt.frames == 256 and ckpt.config["ppo"]["budget"]["total_frames"] == 256
     # the profile's policy corrects the no-learning controller (env.base_controller), so
     # nothing is cloned (cloning: tests/imitator/test_ppo.py); the statistics saw every PPO frame
