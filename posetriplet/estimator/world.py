@@ -29,8 +29,9 @@
 
    The world frame then has z = up, x = the camera's x axis made horizontal, y = z x x
    (so the camera looks roughly along +y), with the first frame's root above the origin.
-2. **Bones.** With ``bone_lengths`` (the humanoid's, 16 in ``skeleton.BONES`` order)
-   every frame is rebuilt with those lengths and the estimated bone directions
+2. **Bones.** With ``bone_lengths`` (16 in ``skeleton.BONES`` order: the humanoid's, or
+   with ``WorldConfig.body == "estimated"`` the mean of all the store's estimates, chosen by
+   ``jobs.estimate_motion``) every frame is rebuilt with those lengths and the estimated bone directions
    (:func:`posetriplet.skeleton.set_bone_lengths`; the root stays put).
 3. **Ground.** The motion is shifted vertically so that the ``ground_quantile`` of the
    per-frame lowest ankle height equals ``ankle_height`` (the ankle joint's height above
