@@ -26,6 +26,11 @@ def test_the_body_comes_from_what_the_reference_records():
     again = reference_humanoid(_motion({"humanoid": humanoid_attrs(built)}), config)
     np.testing.assert_allclose(again.rest, built.rest, atol=1e-6)
     # nothing recorded (round 0, a mocap file): the profile's body
+    exact = rest_pose_from_bone_lengths(DEFAULT_BONE_LENGTHS)
     for reference in (None, _motion({})):
-        default = reference_humanoid(reference, config)
-        np.testing.assert_allclose(default.rest, rest_pose_from_bone_lengths(DEFAULT_BONE_LENGTHS), atol=1e-9)
+        np.testing.assert_array_equal(reference_humanoid(reference, config).rest, exact)
+    # the profile's body as a store records it, rounded to 1 um (the bootstrap store's): the
+    # profile's body to the bit, so the rounding cannot change round 0's simulation
+    recorded = {"rest": np.round(exact, 6).tolist(), "config": {}}
+    assert np.abs(np.asarray(recorded["rest"]) - exact).max() > 0
+    np.testing.assert_array_equal(reference_humanoid(_motion({"humanoid": recorded}), config).rest, exact)

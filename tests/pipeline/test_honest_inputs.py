@@ -82,9 +82,36 @@ def test_training_reads_only_the_2d_side_of_an_unlabeled_store(tmp_path):
 
 @pytest.mark.parametrize("profile", ["smoke", "default", "paper"])
 def test_the_humanoid_is_not_fitted_to_the_data(profile):
+    """Round 0's body is the documented default; from round 1 the estimates' own (below)."""
     from posetriplet.humanoid.model import DEFAULT_BONE_LENGTHS, Humanoid, rest_pose_from_bone_lengths
 
     config = load_config(profile)
     assert config.imitator.humanoid.bone_lengths is None
     body = Humanoid(None, config.imitator.humanoid)
     np.testing.assert_allclose(body.rest, rest_pose_from_bone_lengths(DEFAULT_BONE_LENGTHS))
+
+
+def test_the_estimated_body_comes_from_the_2d_alone(tmp_path):
+    """The proportions the estimate stage records (and the imitator's humanoid takes) are the
+    estimates' of the 2D: ground-truth 3D and extrinsics in the input change nothing."""
+    from posetriplet.camera import CameraSampler
+    from posetriplet.estimator.checkpoint import save_checkpoint
+    from posetriplet.estimator.jobs import estimate_files
+    from posetriplet.formats.demo import load_demo_mocap
+    from posetriplet.views import view_motion
+    from tests.estimator.test_model import random_model
+
+    clips = load_demo_mocap()
+    seen = view_motion(clips.select([clips.index("walk")]), CameraSampler(seed=4), 2, keep_3d=True)
+    model = random_model((3, 3, 3))
+    save_checkpoint(tmp_path / "p.pt", model)
+    write_store(tmp_path / "with_truth.zarr", seen)
+    detector_only = MotionSet(list(seen.names), seen.lengths,
+                              {k: seen.frames[k] for k in ("joints_2d", "confidence") if k in seen.frames},
+                              {k: seen.sequences[k] for k in ("fps", "camera_intrinsics", "camera_image_size")},
+                              list(seen.sources), seen.fps)
+    write_store(tmp_path / "detector_only.zarr", detector_only)
+    config = load_config("smoke")
+    bodies = [estimate_files(tmp_path / "p.pt", tmp_path / f"{name}.zarr", tmp_path / f"{name}_out.zarr", config,
+                             progress=False).attrs["body"] for name in ("with_truth", "detector_only")]
+    assert bodies[0] == bodies[1] and bodies[0]["from"] == "estimates"
