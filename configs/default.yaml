@@ -39,7 +39,8 @@ imitator:
 # estimates' own mean bone lengths, not Human3.6M S1's: the unlabeled 2D's proportions as the
 # estimator sees them (world.body: estimated; round 0 has no estimates and keeps the default body).
 # Round 1 retrained on a demo run's stores with it: validation P1 5.1 / 6.0 mm and test P1 3.2 / 5.2
-# mm better over two projector draws (docs/coevolution.md, "The humanoid's proportions").
+# mm better over two projector draws; a fresh-clone make demo from the same P0: test P1 101.3, 78.7,
+# 73.4, 72.7 mm against 101.3, 83.2, 78.1, 76.8 (docs/coevolution.md, "The humanoid's proportions").
 estimator: {channels: 256, filter_widths: [3, 3, 3], min_confidence: 0.7, world: {body: estimated}}
 # Half a batch of the real unlabeled 2D joins every step (reprojection + bone-length terms):
 # measured on round 0, test P1 119.3 -> 114.6 mm and the root error 943 -> 324 mm.
