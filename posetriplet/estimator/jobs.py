@@ -296,10 +296,11 @@ def estimate_motion(model, motion: MotionSet, world_config=None, bone_lengths=No
     camera_frame = estimate_sequences(model, slopes, source, motion.names, progress=progress)
     body = None
     if bone_lengths is not None:
-        body = {"bone_lengths": np.asarray(bone_lengths, dtype=np.float64).round(6).tolist(), "from": "humanoid"}
+        # (unrounded: a body rebuilt from its record is the very body, to the bit)
+        body = {"bone_lengths": np.asarray(bone_lengths, dtype=np.float64).tolist(), "from": "humanoid"}
         if world_config.body == "estimated":
             bone_lengths = skeleton.mean_bone_lengths(np.concatenate(camera_frame))
-            body = {"bone_lengths": bone_lengths.round(6).tolist(), "from": "estimates"}
+            body = {"bone_lengths": bone_lengths.tolist(), "from": "estimates"}
     rotations, translations, worlds, ups = [], [], [], []
     seq = motion.sequences
     for i, joints in enumerate(camera_frame):

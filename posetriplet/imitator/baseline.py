@@ -7,7 +7,9 @@ the reference root state: a gravity feed-forward of ``gravity_fraction`` body we
 (with the moment that carries it to the body's centre of mass: without it the body,
 held at the pelvis, topples like a broom), the reference acceleration, and a
 critically damped PD on position and orientation (in units of the total mass and of
-effective inertias). The gains were picked by a small grid search on walk, run,
+effective inertias); the orientation's feed-forward is either the reference pelvis's angular
+acceleration times those inertias or a share of the rate of change of the reference's
+whole-body angular momentum (``orientation_feedforward``). The gains were picked by a small grid search on walk, run,
 dance_a and kick; stiffer ones go unstable, as the wrench is held for a control step.
 It is expressed as an action of the task (clipped to
 [-1, 1]), so the residual-force penalty and every metric apply to it unchanged; the
@@ -135,9 +137,17 @@ class BaselinePolicy:
         ref_ang = np.einsum("nij,nj->ni", bank.rot[i], bank.qvel[i, 3:6])
         ref_ang_next = np.einsum("nij,nj->ni", bank.rot[j], bank.qvel[j, 3:6])
         inv = np.swapaxes(yaw_matrix(heading_of(rot)), 1, 2)
-        alpha = (ref_ang_next - ref_ang) * fps + wr * wr * error + 2 * wr * (ref_ang - ang)
+        alpha = wr * wr * error + 2 * wr * (ref_ang - ang)
+        if c.orientation_feedforward == "pelvis":
+            alpha = alpha + (ref_ang_next - ref_ang) * fps
         inertia = np.array([c.tilt_inertia, c.tilt_inertia, c.yaw_inertia])
         torque = np.einsum("nji,nj->ni", inv, inertia * np.einsum("nij,nj->ni", inv, alpha))
+        if c.orientation_feedforward == "angular_momentum":
+            # What turns the whole body is the change of its angular momentum, which the
+            # pelvis's own acceleration times a fixed inertia underestimates in fast turns
+            # (spins, dance: the limbs swing out); the floor gives the rest of it.
+            momentum = bank.angular_momentum()
+            torque += c.angular_momentum_share * (momentum[j] - momentum[i]) * fps
         # The wrench acts at the pelvis's centre of mass, but gravity acts at the body's:
         # without this moment the supported body topples like a broom held at its foot.
         lever = com - pelvis_com

@@ -50,10 +50,10 @@ def reference_humanoid(reference: MotionSet | None, config: Config):
     (``attrs["body"]``, written by the ``estimate`` stage; else the rest pose of
     ``attrs["humanoid"]``, written by this stage and carried by ``hallucinate``), so that the
     body has the proportions the motion was made with; without either (round 0, a mocap file)
-    the profile's (:func:`make_humanoid`). The physics settings are always the profile's. A
-    recorded body within 10 um of the profile's (stores round what they record to 1 um) is the
-    profile's exactly, so that rounding never changes a simulation."""
-    from ..humanoid.model import Humanoid, default_rest_pose, rest_pose_from_bone_lengths
+    the profile's (:func:`make_humanoid`). The physics settings are always the profile's.
+    Stores record bodies unrounded (JSON keeps float64 exactly), so a recorded body is
+    rebuilt to the bit: the bootstrap store's is the profile's."""
+    from ..humanoid.model import Humanoid, rest_pose_from_bone_lengths
 
     attrs = reference.attrs if reference is not None else {}
     lengths = (attrs.get("body") or {}).get("bone_lengths")
@@ -62,17 +62,12 @@ def reference_humanoid(reference: MotionSet | None, config: Config):
         rest = rest_pose_from_bone_lengths(lengths)
     if rest is None:
         return make_humanoid(config)
-    rest = np.asarray(rest, dtype=np.float64)
-    own = config.imitator.humanoid.bone_lengths
-    profile_rest = rest_pose_from_bone_lengths(own) if own else default_rest_pose()
-    if rest.shape == profile_rest.shape and np.abs(rest - profile_rest).max() <= 1e-5:
-        return make_humanoid(config)
-    return Humanoid(rest, config.imitator.humanoid)
+    return Humanoid(np.asarray(rest, dtype=np.float64), config.imitator.humanoid)
 
 
 def humanoid_attrs(humanoid) -> dict:
     """What a store records about the humanoid it was simulated on (rebuilt by :func:`humanoid_from_attrs`)."""
-    return {"rest": np.asarray(humanoid.rest).round(6).tolist(), "config": to_dict(humanoid.config)}
+    return {"rest": np.asarray(humanoid.rest, dtype=np.float64).tolist(), "config": to_dict(humanoid.config)}
 
 
 def humanoid_from_attrs(attrs: dict, source: str = "store"):

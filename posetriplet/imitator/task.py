@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 
 from .. import skeleton
@@ -97,7 +98,7 @@ class ReferenceBank:
     ``seq_start[s]``/``seq_length[s]`` locate clip ``s``; ``index(seq, frame)`` clamps
     the frame into the clip and returns rows of the arrays ``qpos``, ``qvel``,
     ``joints``, ``rot`` (root rotation), ``joint_vel`` (finite differences of
-    ``joints``) and ``has_pose``.
+    ``joints``) and ``has_pose``; :meth:`angular_momentum` is computed on first use.
     """
 
     def __init__(self, references: list[ReferenceMotion], humanoid: Humanoid, fps: float,
@@ -126,6 +127,25 @@ class ReferenceBank:
         self.has_pose = np.concatenate([np.full(len(r), 0.0 if r.report.get("round0") else 1.0)
                                         for r in references])
         self.fps = fps
+        self._model = humanoid.model
+        self._pelvis = humanoid.pelvis_id
+        self._angular_momentum = None
+
+    def angular_momentum(self) -> np.ndarray:
+        """``(frames, 3)``: the whole body's angular momentum about its centre of mass, world
+        frame (kg m^2/s), in every row, from the reference's own ``qpos`` and ``qvel`` on the
+        humanoid (MuJoCo's ``subtree_angmom`` of the pelvis, the root of every body)."""
+        if self._angular_momentum is None:
+            m = self._model
+            d = mujoco.MjData(m)
+            out = np.empty((len(self.qpos), 3))
+            for k, (q, v) in enumerate(zip(self.qpos, self.qvel)):
+                d.qpos[:], d.qvel[:] = q, v
+                mujoco.mj_forward(m, d)
+                mujoco.mj_subtreeVel(m, d)
+                out[k] = d.subtree_angmom[self._pelvis]
+            self._angular_momentum = out
+        return self._angular_momentum
 
     def __len__(self) -> int:
         return len(self.names)
@@ -140,6 +160,7 @@ class ReferenceBank:
         self.rot[rows] = quat_to_mat(reference.qpos[:, 3:7])
         self.joint_vel[rows] = _finite_velocity(reference.joints, self.fps)
         self.has_pose[rows] = 0.0 if reference.report.get("round0") else 1.0
+        self._angular_momentum = None
 
     def index(self, seq: np.ndarray, frame: np.ndarray) -> np.ndarray:
         frame = np.clip(frame, 0, self.seq_length[seq] - 1)

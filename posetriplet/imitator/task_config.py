@@ -210,6 +210,7 @@ class RewardConfig:
 
 
 TERMINATION_RULES = ("deviation", "fall", "either")
+ORIENTATION_FEEDFORWARDS = ("pelvis", "angular_momentum")
 RESIDUAL_FORCE_OF = ("applied", "policy")
 
 
@@ -278,6 +279,16 @@ class ControllerConfig:
     yaw_inertia: float = 0.5
     """Effective inertia (kg m^2) against which yaw is controlled (the pelvis turns the
     legs and trunk only through the servos, so it is much smaller)."""
+    orientation_feedforward: str = "pelvis"
+    """What the root torque feeds forward: ``pelvis``, the reference pelvis's angular
+    acceleration times the effective inertias above; ``angular_momentum``, a share
+    (``angular_momentum_share``) of the rate of change of the reference's whole-body angular
+    momentum about its centre of mass (docs/imitator.md, "Feeding the body's angular momentum
+    forward")."""
+    angular_momentum_share: float = 0.5
+    """With ``orientation_feedforward: angular_momentum``: the share of the reference's
+    angular-momentum rate the root torque supplies (the floor, through the feet, gives the
+    rest)."""
     leg_support: float = 0.0
     """Share (0-1) of the root force that is carried through the legs where a foot is on the
     floor: that share is split over the supporting feet and turned into leg joint torques
@@ -299,6 +310,10 @@ class ControllerConfig:
     def __post_init__(self):
         if not 0.0 <= self.leg_support <= 1.0:
             raise InputError("config.imitator.controller", f"leg_support must be in [0, 1], got {self.leg_support}")
+        if self.orientation_feedforward not in ORIENTATION_FEEDFORWARDS:
+            raise InputError("config.imitator.controller",
+                             f"orientation_feedforward {self.orientation_feedforward!r} is not one of "
+                             f"{', '.join(ORIENTATION_FEEDFORWARDS)}")
         if self.support_point not in ("ankle", "sole"):
             raise InputError("config.imitator.controller",
                              f"support_point {self.support_point!r} is not one of ankle, sole")

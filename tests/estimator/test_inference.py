@@ -141,9 +141,10 @@ def test_the_world_motion_gets_the_estimates_own_proportions_when_asked():
     np.testing.assert_array_equal(fitted.frames["joints_3d_camera"], humanoid.frames["joints_3d_camera"])
     own = skeleton.mean_bone_lengths(fitted.frames["joints_3d_camera"])
     assert np.abs(own - default).max() > 0.01  # a random net's proportions are not the humanoid's
-    assert humanoid.attrs["body"] == {"bone_lengths": default.round(6).tolist(), "from": "humanoid"}
+    # recorded unrounded: the body the imitator rebuilds from it is the very one
+    assert humanoid.attrs["body"] == {"bone_lengths": default.tolist(), "from": "humanoid"}
     assert fitted.attrs["body"]["from"] == "estimates"
-    np.testing.assert_allclose(fitted.attrs["body"]["bone_lengths"], own, atol=1e-6)
+    np.testing.assert_array_equal(fitted.attrs["body"]["bone_lengths"], own)
     # Every frame of every sequence is rebuilt with the one fitted body.
     np.testing.assert_allclose(skeleton.bone_lengths(fitted.frames["joints_3d"]),
                                np.broadcast_to(own, (fitted.num_frames, 16)), atol=1e-5)

@@ -109,13 +109,42 @@ def test_a_standing_body_is_held_up_by_its_feet(config, humanoid):
 
 
 @pytest.mark.parametrize("fields, message", [({"leg_support": 1.5}, r"leg_support must be in \[0, 1\]"),
-                                             ({"support_point": "toe"}, "support_point 'toe'")])
+                                             ({"support_point": "toe"}, "support_point 'toe'"),
+                                             ({"orientation_feedforward": "hips"}, "orientation_feedforward 'hips'")])
 def test_controller_config_errors(fields, message):
     from posetriplet.errors import InputError
     from posetriplet.imitator.task_config import ControllerConfig
 
     with pytest.raises(InputError, match=message):
         ControllerConfig(**fields)
+
+
+def test_feeding_the_bodys_angular_momentum_forward_keeps_a_spin_on_track(demo, config, humanoid):
+    import dataclasses
+
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    spin = reference_from_joints(*demo["spin"], humanoid, 30.0, "spin")
+    steps = len(spin) - 1
+
+    def p1_and_terminations(feedforward):
+        # the profile's controller: legs carrying the body, the root's force capped at 0.5 bw
+        cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward=feedforward),
+                                  env=dataclasses.replace(config.env, root_force_scale=0.5))
+        env = BatchedImitationEnv([spin], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
+        with torch.no_grad():
+            roll = env.rollout(steps, BaselinePolicy(env.task), break_when_any_done=False)
+        nxt = roll["next"]
+        sim = nxt["info", "pre_reset_joints"].numpy()[0]
+        ref = env.bank.joints[env.bank.index(nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy())][0]
+        error = np.linalg.norm((sim - sim[:, :1]) - (ref - ref[:, :1]), axis=-1)
+        return float(np.nanmean(error)), int(env.terminations.sum())
+
+    pelvis, pelvis_terms = p1_and_terminations("pelvis")
+    momentum, momentum_terms = p1_and_terminations("angular_momentum")
+    # Measured: 130.9 -> 106.0 mm P1, 2 -> 1 terminations: the pelvis's acceleration times a
+    # fixed inertia lags the turn by up to 66 degrees where the arms swing out.
+    assert momentum < pelvis - 0.015 and momentum_terms <= pelvis_terms
 
 
 def _per_simulation_leg_support(policy, qpos, force):

@@ -365,3 +365,43 @@ def test_termination_rules_choose_what_ends_an_episode(humanoid, config, refs):
     assert rules["either"].terminated(qpos, joints, seq, frame).tolist() == [False, True, True]
     with pytest.raises(InputError, match="termination.rule"):
         task_with(humanoid, config, refs, rule="stumble")
+
+
+def _standing_clip(humanoid, qvel_row, frames=3, name="stand"):
+    q = np.repeat(humanoid.standing_qpos()[None], frames, axis=0)
+    v = np.repeat(np.asarray(qvel_row, dtype=np.float64)[None], frames, axis=0)
+    joints = np.repeat(humanoid.forward_kinematics(q[0])[None], frames, axis=0)
+    return ReferenceMotion(name, q, v, joints, 30.0)
+
+
+def test_reference_angular_momentum_on_hand_made_states(humanoid):
+    import mujoco
+
+    nv = humanoid.nv
+    still = np.zeros(nv)
+    sliding = np.zeros(nv)
+    sliding[0:3] = [1.0, -0.5, 0.2]           # the whole body translating: no angular momentum
+    spinning = np.zeros(nv)
+    spinning[5] = 2.0                          # rigid spin about the vertical, 2 rad/s
+    bank = ReferenceBank([_standing_clip(humanoid, v, name=n) for n, v in
+                          (("still", still), ("sliding", sliding), ("spinning", spinning))], humanoid, 30.0)
+    momentum = bank.angular_momentum()
+    assert momentum.shape == (9, 3)
+    np.testing.assert_allclose(momentum[:6], 0.0, atol=1e-9)
+    # A rigid spin: L = I w, I the composite inertia about the centre of mass (the rest pose
+    # is not symmetric front to back, so it has a small L_x too), summed here from each body's
+    # own inertia and mass.
+    m = humanoid.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = humanoid.standing_qpos()
+    mujoco.mj_forward(m, d)
+    com = (m.body_mass[:, None] * d.xipos).sum(0) / m.body_mass.sum()
+    inertia = np.zeros((3, 3))
+    for b in range(1, m.nbody):
+        rot, r = d.ximat[b].reshape(3, 3), d.xipos[b] - com
+        inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+    np.testing.assert_allclose(momentum[6:], np.tile(inertia @ [0.0, 0.0, 2.0], (3, 1)), rtol=1e-6, atol=1e-9)
+    assert momentum[6, 2] > 0.5                 # (kg m^2/s: a body's yaw inertia is about 1)
+    # Recomputed when a clip is replaced.
+    bank.replace(2, _standing_clip(humanoid, still))
+    np.testing.assert_allclose(bank.angular_momentum(), 0.0, atol=1e-9)
