@@ -30,7 +30,13 @@ imitator:
   # the mocap's (seeds 0-2: 34.6-39.3 mm, 0.19-0.23 bw, against the controller's 41.7 mm,
   # 0.23 bw; cloned policy, root carrying the body: 94.4 mm, 0.89). docs/imitator.md.
   env: {num_threads: 2, max_episode_steps: 300, base_controller: true, root_force_scale: 0.5}
-  controller: {leg_support: 1.0}
+  # The controller's root torque feeds forward half the rate of change of the reference's
+  # whole-body angular momentum instead of the pelvis's angular acceleration times a fixed
+  # inertia (which lags fast turns by up to 66 degrees). Three seeds on each of two held-out
+  # splits against the pelvis feed-forward, side by side: noisy unseen clips 45.0-46.1 and
+  # 52.9-59.8 mm from the truth against 50.7-52.2 and 61.7-73.0; clean 32.3-36.4 and 46.4-50.2
+  # against 36.2-40.6 and 47.1-50.0 mm (docs/imitator.md, "Feeding the body's angular momentum forward").
+  controller: {leg_support: 1.0, orientation_feedforward: angular_momentum}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
 # minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
 # Joints the detector is less than 0.7 sure of are interpolated over time before lifting:

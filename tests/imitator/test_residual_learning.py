@@ -18,8 +18,9 @@ from posetriplet.imitator.rollout import policy_of, rollout_references
 
 HELD_OUT = ("walker_turn_right1", "punch", "dance_b")
 #: PPO frames of the test: about a minute on the 2-core machine (at 61,440 the policy gained only
-#: 0.977x over the controller once the retargeting was made continuous; docs/imitator.md).
-FRAMES = 122_880
+#: 0.977x over the controller once the retargeting was made continuous; at 122,880 only 0.996x
+#: once the controller fed the body's angular momentum forward; docs/imitator.md).
+FRAMES = 245_760
 
 
 def _references(demo, humanoid, names):
