@@ -32,7 +32,7 @@ imitator:
   env: {num_threads: 2, max_episode_steps: 300, base_controller: true, root_force_scale: 0.5}
   # The controller's root torque feeds forward half the rate of change of the reference's
   # whole-body angular momentum instead of the pelvis's angular acceleration times a fixed
-  # inertia (which lags fast turns by up to 66 degrees). Three seeds on each of two held-out
+  # inertia (which lags fast turns by up to 69 degrees). Three seeds on each of two held-out
   # splits against the pelvis feed-forward, side by side: noisy unseen clips 45.0-46.1 and
   # 52.9-59.8 mm from the truth against 50.7-52.2 and 61.7-73.0; clean 32.3-36.4 and 46.4-50.2
   # against 36.2-40.6 and 47.1-50.0 mm (docs/imitator.md, "Feeding the body's angular momentum forward").

@@ -143,7 +143,7 @@ def test_feeding_the_bodys_angular_momentum_forward_keeps_a_spin_on_track(demo, 
     pelvis, pelvis_terms = p1_and_terminations("pelvis")
     momentum, momentum_terms = p1_and_terminations("angular_momentum")
     # Measured: 130.9 -> 106.0 mm P1, 2 -> 1 terminations: the pelvis's acceleration times a
-    # fixed inertia lags the turn by up to 66 degrees where the arms swing out.
+    # fixed inertia lags the turn by up to 69 degrees where the arms swing out.
     assert momentum < pelvis - 0.015 and momentum_terms <= pelvis_terms
 
 
