@@ -125,11 +125,19 @@ def test_round0_rollout_follows_paths(humanoid):
     assert "target_root" in result.motion.frames
 
 
-def test_keep_clean_only(demo, humanoid, tmp_path):
-    # one clip a standing humanoid holds without help, one it cannot (a backflip)
-    backflip = demo.select([demo.index("backflip")])
-    clips = MotionSet.concatenate([standing_store(humanoid), MotionSet(
-        backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)])
+def rising_store(humanoid, frames=30, speed=1.5) -> MotionSet:
+    """A standing body rising into the air at ``speed`` m/s: nothing pushes it up but the
+    residual root force, capped below one body weight, so no imitation can follow it (a
+    backflip served until the controller learnt to turn the body with its angular momentum)."""
+    joints = np.repeat(humanoid.forward_kinematics(humanoid.standing_qpos())[None], frames, 0)
+    joints[..., 2] += speed / 30.0 * np.arange(frames)[:, None]
+    return MotionSet.from_sequences(["rise"], [{"joints_3d": joints.astype(np.float32)}], fps=30.0)
+
+
+def test_keep_clean_only(humanoid, tmp_path):
+    # one clip a standing humanoid holds without help, one it cannot (rising into the air)
+    rising = rising_store(humanoid)
+    clips = MotionSet.concatenate([standing_store(humanoid), rising])
     from posetriplet.config import load_config as load
     config = load("smoke", {"ppo": {"budget": {"total_frames": 128}}})
     kept = imitate(clips, config, keep_clean_only=True, progress=False, policy_out=tmp_path / "p.pt")
@@ -143,10 +151,9 @@ def test_keep_clean_only(demo, humanoid, tmp_path):
     stand = kept.metrics["per_sequence"][[r["name"] for r in kept.metrics["per_sequence"]].index("stand")]
     assert plaus["foot_skating_after"] == pytest.approx(stand["foot_skating"])
     assert plaus["foot_skating_before"] == pytest.approx(stand["reference_foot_skating"])
-    only_flip = MotionSet(backflip.names, backflip.lengths, {"joints_3d": backflip.frames["joints_3d"]}, fps=30.0)
     rollout_only = load("smoke", {"ppo": {"budget": {"total_frames": 0}}})
     # None clean: an empty result is an honest outcome, and the metrics say so.
-    none = imitate(only_flip, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
+    none = imitate(rising, rollout_only, init_policy=tmp_path / "p.pt", keep_clean_only=True, progress=False)
     assert len(none.motion) == 0
     assert none.metrics["rolled_out_sequences"] == 1 and none.metrics["kept_sequences"] == 0
     assert none.metrics["rollout"]["terminations"] > 0
