@@ -136,16 +136,19 @@ class ReferenceBank:
         frame (kg m^2/s), in every row, from the reference's own ``qpos`` and ``qvel`` on the
         humanoid (MuJoCo's ``subtree_angmom`` of the pelvis, the root of every body)."""
         if self._angular_momentum is None:
-            m = self._model
-            d = mujoco.MjData(m)
-            out = np.empty((len(self.qpos), 3))
-            for k, (q, v) in enumerate(zip(self.qpos, self.qvel)):
-                d.qpos[:], d.qvel[:] = q, v
-                mujoco.mj_forward(m, d)
-                mujoco.mj_subtreeVel(m, d)
-                out[k] = d.subtree_angmom[self._pelvis]
-            self._angular_momentum = out
+            self._angular_momentum = self._momentum_of(self.qpos, self.qvel)
         return self._angular_momentum
+
+    def _momentum_of(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        m = self._model
+        d = mujoco.MjData(m)
+        out = np.empty((len(qpos), 3))
+        for k, (q, v) in enumerate(zip(qpos, qvel)):
+            d.qpos[:], d.qvel[:] = q, v
+            mujoco.mj_forward(m, d)
+            mujoco.mj_subtreeVel(m, d)
+            out[k] = d.subtree_angmom[self._pelvis]
+        return out
 
     def __len__(self) -> int:
         return len(self.names)
@@ -160,7 +163,8 @@ class ReferenceBank:
         self.rot[rows] = quat_to_mat(reference.qpos[:, 3:7])
         self.joint_vel[rows] = _finite_velocity(reference.joints, self.fps)
         self.has_pose[rows] = 0.0 if reference.report.get("round0") else 1.0
-        self._angular_momentum = None
+        if self._angular_momentum is not None:  # (round-0 slots change every episode: only this one)
+            self._angular_momentum[rows] = self._momentum_of(reference.qpos, reference.qvel)
 
     def index(self, seq: np.ndarray, frame: np.ndarray) -> np.ndarray:
         frame = np.clip(frame, 0, self.seq_length[seq] - 1)

@@ -402,6 +402,10 @@ def test_reference_angular_momentum_on_hand_made_states(humanoid):
         inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
     np.testing.assert_allclose(momentum[6:], np.tile(inertia @ [0.0, 0.0, 2.0], (3, 1)), rtol=1e-6, atol=1e-9)
     assert momentum[6, 2] > 0.5                 # (kg m^2/s: a body's yaw inertia is about 1)
-    # Recomputed when a clip is replaced.
+    spin = momentum[6:].copy()
+    # Recomputed for the clip that is replaced, and only for it.
     bank.replace(2, _standing_clip(humanoid, still))
     np.testing.assert_allclose(bank.angular_momentum(), 0.0, atol=1e-9)
+    bank.replace(0, _standing_clip(humanoid, spinning))
+    np.testing.assert_allclose(bank.angular_momentum()[:3], spin, rtol=1e-12)
+    np.testing.assert_allclose(bank.angular_momentum()[3:], 0.0, atol=1e-9)
