@@ -2,9 +2,9 @@
 
 The no-learning controller of the profile (``--override`` JSON merged into it; its zero action
 on the residual environment, or ``--policy CKPT`` playing instead) imitates the demo clips
-once. Per clip: P1 (root-relative MPJPE, world axes), the same after rotating each frame's
-root-relative pose onto the reference's (orthogonal Procrustes, rotation only: what remains
-is the pose), and the largest lag of the heading (the hip line's angle in the ground plane)
+once. Per clip: P1 (root-relative MPJPE, world axes), P2 (the same after each frame's
+Procrustes alignment onto the reference's, ``metrics.pa_mpjpe``: what remains is the pose,
+not the way the body faces), and the largest lag of the heading (the hip line's angle in the ground plane)
 behind the reference's, in degrees.
 
     python benchmarks/imitator_heading.py [--clips walk spin ...] [--override JSON] [--policy CKPT]
@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from posetriplet import skeleton  # noqa: E402
+from posetriplet import metrics, skeleton  # noqa: E402
 from posetriplet.config import load_config  # noqa: E402
 from posetriplet.formats.demo import load_demo_mocap  # noqa: E402
 from posetriplet.humanoid import Humanoid  # noqa: E402
@@ -31,14 +31,6 @@ from posetriplet.humanoid.retarget import references_from_motion_set  # noqa: E4
 from posetriplet.imitator.rollout import policy_of, rollout_references  # noqa: E402
 
 R_HIP, L_HIP = skeleton.JOINT_NAMES.index("r_hip"), skeleton.JOINT_NAMES.index("l_hip")
-
-
-def rotation_aligned(pose: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """``pose`` ``(T, J, 3)`` rotated frame by frame onto ``target`` (both root-relative)."""
-    u, _, vt = np.linalg.svd(np.einsum("tji,tjk->tik", pose, target))
-    d = np.sign(np.linalg.det(u @ vt))
-    u[:, :, -1] *= d[:, None]
-    return pose @ (u @ vt)
 
 
 def heading(joints: np.ndarray) -> np.ndarray:
@@ -80,19 +72,18 @@ def main():
     motion = rolled.motion
     per_clip, frames = {}, []
     for name, simulated, reference in zip(motion.names, motion.split("joints_3d"), motion.split("reference_joints_3d")):
-        s, r = simulated - simulated[:, :1], reference - reference[:, :1]
+        s, r = metrics.root_relative(simulated), metrics.root_relative(reference)
         lag = np.degrees(np.abs(heading(simulated) - heading(reference)))
-        per_clip[name] = {"p1_mm": float(1000 * np.linalg.norm(s - r, axis=-1).mean()),
-                          "rotation_aligned_p1_mm": float(1000 * np.linalg.norm(rotation_aligned(s, r) - r, axis=-1).mean()),
+        per_clip[name] = {"p1_mm": float(1000 * metrics.mpjpe(s, r)), "p2_mm": float(1000 * metrics.pa_mpjpe(s, r)),
                           "max_heading_lag_deg": float(lag.max()), "frames": len(s)}
-        print(f"{name:22s} P1 {per_clip[name]['p1_mm']:6.1f} mm, rotated onto the reference "
-              f"{per_clip[name]['rotation_aligned_p1_mm']:5.1f} mm, heading up to "
+        print(f"{name:22s} P1 {per_clip[name]['p1_mm']:6.1f} mm, P2 "
+              f"{per_clip[name]['p2_mm']:5.1f} mm, heading up to "
               f"{per_clip[name]['max_heading_lag_deg']:5.1f} deg off", flush=True)
         frames.append(len(s))
     w = np.asarray(frames, dtype=np.float64)
     out = {"override": json.loads(args.override), "policy": args.policy, "per_clip": per_clip,
            "p1_mm": float(np.average([c["p1_mm"] for c in per_clip.values()], weights=w)),
-           "rotation_aligned_p1_mm": float(np.average([c["rotation_aligned_p1_mm"] for c in per_clip.values()], weights=w))}
+           "p2_mm": float(np.average([c["p2_mm"] for c in per_clip.values()], weights=w))}
     print(json.dumps(out))
 
 
