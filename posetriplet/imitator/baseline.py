@@ -156,7 +156,8 @@ class BaselinePolicy:
         torque += np.cross(lever, lift)
         action = np.zeros((len(qpos), task.action_size))
         if c.leg_support > 0:
-            hinge_torque, force, torque = self._through_legs(force, torque, com, pelvis_com, support)
+            spin = bank.foot_spin()[i] if c.pivot_friction > 0 else None
+            hinge_torque, force, torque = self._through_legs(force, torque, com, pelvis_com, support, spin)
             action[:, :task.num_hinges] = hinge_torque / (self.task.humanoid.kp * task.env.action_scale)
         # The task applies the wrench in the heading frame, scaled: invert that.
         local = np.concatenate([np.einsum("nij,nj->ni", inv, force),
@@ -164,7 +165,7 @@ class BaselinePolicy:
         action[:, task.num_hinges:] = local / task.wrench_scale
         return np.clip(action, -1.0, 1.0)
 
-    def _through_legs(self, force, torque, com, pel, legs):
+    def _through_legs(self, force, torque, com, pel, legs, spin=None):
         """Hand the part of the root force that the supporting feet can give to the legs.
 
         The floor can push with the wanted force ``F`` without turning the body where the line
@@ -175,6 +176,10 @@ class BaselinePolicy:
         (``J_p`` the Jacobian of ``p``). Returns those torques ``(N, hinges)`` and the
         residual force and torque left at the root: the root no longer gets the feet's
         forces, nor their moment ``(p - pelvis) x F``.
+
+        ``spin``: the reference feet's angular velocities about the vertical ``(N, 2)``; with
+        it the root torque also supplies ``pivot_friction`` of the friction moment that a
+        supporting sole resists a pivot with (module docstring).
         """
         c, h = self.config, self.task.humanoid
         n = len(force)
@@ -224,7 +229,23 @@ class BaselinePolicy:
             hinge_torque -= np.where(pushing[:, None], push, 0.0)
             residual_force -= np.where(pushing[:, None], foot_force, 0.0)
             residual_torque -= np.where(pushing[:, None], np.cross(points[:, f] - pel, foot_force), 0.0)
+        if spin is not None:
+            residual_torque[:, 2] += self._pivot_torque(share * up[:, None], touching, spin)
         return hinge_torque, residual_force, residual_torque
+
+    def _pivot_torque(self, normal, touching, spin):
+        """The vertical torque ``(N,)`` that overcomes ``pivot_friction`` of the friction moment
+        of soles pressed down with ``normal`` ``(N, 2)`` on their ``touching`` corners while the
+        reference turns them at ``spin`` rad/s: sliding friction at each touching corner, at its
+        distance from the touching corners' centre, in the direction of the turn."""
+        c = self.config
+        mu = self.task.humanoid.model.geom_friction[self._soles, 0]                     # (2,)
+        corners = self._corners[None, :, :, :2]                                          # (1, 2, 4, 2)
+        weight = touching / np.maximum(touching.sum(-1, keepdims=True), 1)                # (N, 2, 4)
+        centre = (weight[..., None] * corners).sum(-2, keepdims=True)
+        radius = (weight * np.linalg.norm(corners - centre, axis=-1)).sum(-1)             # (N, 2)
+        turning = np.clip(spin / c.pivot_rate, -1.0, 1.0)
+        return c.pivot_friction * (mu * normal * radius * turning).sum(-1)
 
     def __call__(self, tensordict):
         info = tensordict.get("info")

@@ -129,7 +129,9 @@ class ReferenceBank:
         self.fps = fps
         self._model = humanoid.model
         self._pelvis = humanoid.pelvis_id
+        self._feet = [humanoid.model.body(f"{side}_foot").id for side in ("l", "r")]
         self._angular_momentum = None
+        self._foot_spin = None
 
     def angular_momentum(self) -> np.ndarray:
         """``(frames, 3)``: the whole body's angular momentum about its centre of mass, world
@@ -138,6 +140,26 @@ class ReferenceBank:
         if self._angular_momentum is None:
             self._angular_momentum = self._momentum_of(self.qpos, self.qvel)
         return self._angular_momentum
+
+    def foot_spin(self) -> np.ndarray:
+        """``(frames, 2)``: the left and right foot's angular velocity about the vertical
+        (rad/s, world frame), from the reference's own ``qpos`` and ``qvel``; computed on first use."""
+        if self._foot_spin is None:
+            self._foot_spin = self._foot_spin_of(self.qpos, self.qvel)
+        return self._foot_spin
+
+    def _foot_spin_of(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        m = self._model
+        d = mujoco.MjData(m)
+        out = np.empty((len(qpos), 2))
+        velocity = np.empty(6)
+        for k, (q, v) in enumerate(zip(qpos, qvel)):
+            d.qpos[:], d.qvel[:] = q, v
+            mujoco.mj_forward(m, d)
+            for f, body in enumerate(self._feet):
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
+                out[k, f] = velocity[2]
+        return out
 
     def _momentum_of(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         m = self._model
@@ -165,6 +187,8 @@ class ReferenceBank:
         self.has_pose[rows] = 0.0 if reference.report.get("round0") else 1.0
         if self._angular_momentum is not None:  # (round-0 slots change every episode: only this one)
             self._angular_momentum[rows] = self._momentum_of(reference.qpos, reference.qvel)
+        if self._foot_spin is not None:
+            self._foot_spin[rows] = self._foot_spin_of(reference.qpos, reference.qvel)
 
     def index(self, seq: np.ndarray, frame: np.ndarray) -> np.ndarray:
         frame = np.clip(frame, 0, self.seq_length[seq] - 1)

@@ -307,6 +307,16 @@ class ControllerConfig:
     """Where a supporting foot's force acts: ``ankle``, or ``sole``: the point of the sole
     nearest to the wanted centre of pressure (the ankle servos then shift it)."""
 
+    pivot_friction: float = 0.0
+    """With ``leg_support``: the share of a supporting sole's friction moment against a pivot
+    (its touching corners sliding round their centre) that the root torque feeds forward while
+    the reference turns that foot about the vertical. A box sole flat on the floor resists a
+    turn with about ``friction x load x corner radius``, where a human foot pivots on its ball
+    (docs/imitator.md, "Pivoting feet")."""
+    pivot_rate: float = 1.0
+    """Reference foot turn rate (rad/s) at and above which the whole share is fed forward
+    (below it, in proportion)."""
+
     def __post_init__(self):
         if not 0.0 <= self.leg_support <= 1.0:
             raise InputError("config.imitator.controller", f"leg_support must be in [0, 1], got {self.leg_support}")
