@@ -324,6 +324,10 @@ class ControllerConfig:
             raise InputError("config.imitator.controller",
                              f"orientation_feedforward {self.orientation_feedforward!r} is not one of "
                              f"{', '.join(ORIENTATION_FEEDFORWARDS)}")
+        if self.pivot_friction < 0:
+            raise InputError("config.imitator.controller", f"pivot_friction must be >= 0, got {self.pivot_friction}")
+        if self.pivot_rate <= 0:
+            raise InputError("config.imitator.controller", f"pivot_rate must be > 0 (rad/s), got {self.pivot_rate}")
         if self.support_point not in ("ankle", "sole"):
             raise InputError("config.imitator.controller",
                              f"support_point {self.support_point!r} is not one of ankle, sole")

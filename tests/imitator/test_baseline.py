@@ -110,7 +110,9 @@ def test_a_standing_body_is_held_up_by_its_feet(config, humanoid):
 
 @pytest.mark.parametrize("fields, message", [({"leg_support": 1.5}, r"leg_support must be in \[0, 1\]"),
                                              ({"support_point": "toe"}, "support_point 'toe'"),
-                                             ({"orientation_feedforward": "hips"}, "orientation_feedforward 'hips'")])
+                                             ({"orientation_feedforward": "hips"}, "orientation_feedforward 'hips'"),
+                                             ({"pivot_friction": -0.5}, "pivot_friction must be >= 0"),
+                                             ({"pivot_rate": 0.0}, r"pivot_rate must be > 0")])
 def test_controller_config_errors(fields, message):
     from posetriplet.errors import InputError
     from posetriplet.imitator.task_config import ControllerConfig
@@ -145,6 +147,60 @@ def test_feeding_the_bodys_angular_momentum_forward_keeps_a_spin_on_track(demo, 
     # Measured: 130.9 -> 106.0 mm P1, 2 -> 1 terminations: the pelvis's acceleration times a
     # fixed inertia lags the turn by up to 69 degrees where the arms swing out.
     assert momentum < pelvis - 0.015 and momentum_terms <= pelvis_terms
+
+
+def test_pivot_torque_on_hand_made_soles(refs, config, humanoid):
+    env = BatchedImitationEnv(refs[:1], _with_controller(config, leg_support=1.0, pivot_friction=1.0, pivot_rate=6.0),
+                              1, seed=0, mode="rollout", humanoid=humanoid)
+    policy = BaselinePolicy(env.task)
+    m = humanoid.model
+    sole = m.geom("l_foot_geom").id
+    mu, (a, b) = m.geom_friction[sole, 0], m.geom_size[sole, :2]
+    flat = np.ones((1, 2, 4), bool)
+    heel = np.zeros((1, 2, 4), bool)
+    heel[0, :, :2] = True                      # the two corners at -x: the heel's edge, 2b long
+    one = np.zeros((1, 2, 4), bool)
+    one[0, :, 0] = True
+    normal = np.array([[500.0, 0.0]])          # the left foot carries 500 N, the right nothing
+
+    def torque(touching, spin):
+        return float(policy._pivot_torque(normal, touching, np.array([spin]))[0])
+
+    # Sliding friction at four corners, each a corner radius from the sole's centre.
+    assert torque(flat, [10.0, 0.0]) == pytest.approx(mu * 500.0 * np.hypot(a, b))
+    assert torque(flat, [-10.0, 0.0]) == pytest.approx(-mu * 500.0 * np.hypot(a, b))
+    assert torque(flat, [3.0, 0.0]) == pytest.approx(0.5 * mu * 500.0 * np.hypot(a, b))   # half the rate
+    assert torque(heel, [10.0, 0.0]) == pytest.approx(mu * 500.0 * b)
+    assert torque(one, [10.0, 0.0]) == 0.0     # a point contact resists no turn
+    assert torque(flat, [0.0, 10.0]) == 0.0    # the turning foot carries nothing
+    assert mu * 500.0 * np.hypot(a, b) > 20.0  # (N m: as much as the yaw PD gives at 30 degrees)
+
+
+def test_feeding_the_pivots_friction_forward_keeps_a_pirouette_on_track(demo, config, humanoid):
+    import dataclasses
+
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    dance = reference_from_joints(*demo["dance_a"], humanoid, 30.0, "dance_a")
+
+    def p1_and_terminations(pivot_friction):
+        cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward="angular_momentum",
+                                                   pivot_friction=pivot_friction, pivot_rate=6.0),
+                                  env=dataclasses.replace(config.env, root_force_scale=0.5))
+        env = BatchedImitationEnv([dance], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
+        with torch.no_grad():
+            roll = env.rollout(len(dance) - 1, BaselinePolicy(env.task), break_when_any_done=False)
+        nxt = roll["next"]
+        sim = nxt["info", "pre_reset_joints"].numpy()[0]
+        ref = env.bank.joints[env.bank.index(nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy())][0]
+        error = np.linalg.norm((sim - sim[:, :1]) - (ref - ref[:, :1]), axis=-1)
+        return float(np.nanmean(error)), int(env.terminations.sum())
+
+    without, without_terms = p1_and_terminations(0.0)
+    with_pivot, with_terms = p1_and_terminations(1.0)
+    print(f"dance_a P1 {1000 * without:.1f} -> {1000 * with_pivot:.1f} mm, terminations {without_terms} -> {with_terms}")
+    # dance_a turns on its left foot at up to 850 degrees/s; the box sole held the turn back.
+    assert with_pivot < without - 0.008 and with_terms <= without_terms
 
 
 def _per_simulation_leg_support(policy, qpos, force):

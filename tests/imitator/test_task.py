@@ -409,3 +409,25 @@ def test_reference_angular_momentum_on_hand_made_states(humanoid):
     bank.replace(0, _standing_clip(humanoid, spinning))
     np.testing.assert_allclose(bank.angular_momentum()[:3], spin, rtol=1e-12)
     np.testing.assert_allclose(bank.angular_momentum()[3:], 0.0, atol=1e-9)
+
+
+def test_reference_foot_spin_on_hand_made_states(humanoid):
+    nv = humanoid.nv
+    still, sliding, spinning, tilting = (np.zeros(nv) for _ in range(4))
+    sliding[0:3] = [1.0, -0.5, 0.2]
+    spinning[5] = 2.0                          # rigid spin about the vertical, 2 rad/s
+    tilting[3] = 1.5                           # rolling about the horizontal: no turn about the vertical
+    bank = ReferenceBank([_standing_clip(humanoid, v, name=n) for n, v in
+                          (("still", still), ("sliding", sliding), ("spinning", spinning), ("tilting", tilting))],
+                         humanoid, 30.0)
+    spin = bank.foot_spin()
+    assert spin.shape == (12, 2)
+    np.testing.assert_allclose(spin[:6], 0.0, atol=1e-12)
+    np.testing.assert_allclose(spin[6:9], 2.0, rtol=1e-9)        # both feet turn with the body
+    np.testing.assert_allclose(spin[9:], 0.0, atol=1e-9)
+    # Recomputed for the clip that is replaced, and only for it.
+    bank.replace(2, _standing_clip(humanoid, still))
+    np.testing.assert_allclose(bank.foot_spin(), 0.0, atol=1e-9)
+    bank.replace(0, _standing_clip(humanoid, spinning))
+    np.testing.assert_allclose(bank.foot_spin()[:3], 2.0, rtol=1e-9)
+    np.testing.assert_allclose(bank.foot_spin()[3:], 0.0, atol=1e-9)
