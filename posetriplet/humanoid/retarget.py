@@ -449,6 +449,17 @@ def reference_from_joints(joints, fps: float, humanoid: Humanoid, control_fps: f
     return ReferenceMotion(name, qpos, qvel, fk, float(control_fps), report)
 
 
+def mirrored_reference(reference: ReferenceMotion, humanoid: Humanoid) -> ReferenceMotion:
+    """The left/right mirror of a retargeted clip (world Y negated, left and right joints
+    swapped), retargeted again onto ``humanoid``: the same motion performed the other way round
+    (a left turn for a right one), named ``<name>~mirrored``."""
+    joints = reference.joints[:, skeleton.FLIP_PERMUTATION].copy()
+    joints[..., 1] = -joints[..., 1]
+    out = reference_from_joints(joints, reference.fps, humanoid, reference.fps, f"{reference.name}~mirrored")
+    out.report.update({k: v for k, v in reference.report.items() if k not in out.report}, mirrored=True)
+    return out
+
+
 def references_from_motion_set(motion, humanoid: Humanoid, control_fps: float = 30.0,
                                field_name: str = "joints_3d", source: str = "motion store",
                                limits: SanitizeLimits = SanitizeLimits()) -> list[ReferenceMotion]:

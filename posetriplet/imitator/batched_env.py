@@ -111,15 +111,21 @@ from .trajectories import path_reference, random_root_path
 MODES = ("train", "rollout")
 
 
-def make_bank(references, humanoid: Humanoid, config: ImitatorConfig, num_envs: int):
-    """The reference bank of a driver: the clips, or ``num_envs`` round-0 path slots."""
+def make_bank(references, humanoid: Humanoid, config: ImitatorConfig, num_envs: int, mode: str = "rollout"):
+    """The reference bank of a driver: the clips, or ``num_envs`` round-0 path slots. In
+    ``train`` mode with ``env.mirrored_training`` the clips' left/right mirrors join them."""
     fps = config.env.control_fps
     if references is None:
         rng = np.random.default_rng(0)
         path = random_root_path(rng, config.trajectory, fps)
         slot = path_reference(path, humanoid)
         return ReferenceBank([slot] * num_envs, humanoid, fps), True
-    return ReferenceBank(list(references), humanoid, fps), False
+    references = list(references)
+    if mode == "train" and config.env.mirrored_training:
+        from ..humanoid.retarget import mirrored_reference
+
+        references += [mirrored_reference(r, humanoid) for r in references]
+    return ReferenceBank(references, humanoid, fps), False
 
 
 class BatchedImitationEnv(EnvBase):
@@ -138,7 +144,7 @@ class BatchedImitationEnv(EnvBase):
         config.validate()
         self.config, self.mode, self.num_envs = config, mode, num_envs
         self.humanoid = humanoid if humanoid is not None else Humanoid(None, config.humanoid)
-        bank, round0 = make_bank(references, self.humanoid, config, num_envs)
+        bank, round0 = make_bank(references, self.humanoid, config, num_envs, mode)
         if round0 and mode == "rollout":
             raise InputError("BatchedImitationEnv", "rollout mode needs reference motions")
         self.bank, self.round0 = bank, round0

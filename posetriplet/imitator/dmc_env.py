@@ -48,7 +48,7 @@ class ImitationDMTask(base.Task):
         super().__init__(random=seed)
         self.config, self.mode = config, mode
         self.humanoid = humanoid if humanoid is not None else Humanoid(None, config.humanoid)
-        self.bank, self.round0 = make_bank(references, self.humanoid, config, 1)
+        self.bank, self.round0 = make_bank(references, self.humanoid, config, 1, mode)
         self.task = ImitationTask(self.humanoid, config, self.bank, self.round0)
         self.rng = np.random.default_rng(seed)
         self.seq = np.zeros(1, dtype=np.int64)

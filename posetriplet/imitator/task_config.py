@@ -86,6 +86,10 @@ class EnvConfig:
     """Training episodes are truncated after this many control steps."""
     num_threads: int = 2
     """Threads of ``mujoco.batch.Batch`` (0: all CPUs)."""
+    mirrored_training: bool = False
+    """Train (``train`` mode) on every reference clip and on its left/right mirror
+    (:func:`~posetriplet.humanoid.retarget.mirrored_reference`): twice the motion to generalise
+    from, at the same frame budget; rollouts play the clips as given."""
     init_noise: float = 0.0
     """Std (rad) of noise added to the hinge angles at reference state initialisation (train)."""
     max_joint_speed: float = 100.0
