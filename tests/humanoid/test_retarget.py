@@ -161,3 +161,23 @@ def test_references_from_motion_set(humanoid, demo):
     with pytest.raises(InputError, match="joints_3d"):
         references_from_motion_set(MotionSet.from_sequences(["a"], [{"joints_2d": np.zeros((9, 17, 2), np.float32)}],
                                                             fps=30.0), humanoid)
+
+
+def test_a_mirrored_clip_turns_the_other_way(humanoid, demo):
+    from posetriplet.humanoid.retarget import mirrored_reference
+
+    left = reference_from_joints(*demo["walker_turn_left0"], humanoid, 30.0, "walker_turn_left0")
+    right = mirrored_reference(left, humanoid)
+    assert right.name == "walker_turn_left0~mirrored" and right.report["mirrored"] and len(right) == len(left)
+    expected = left.joints[:, skeleton.FLIP_PERMUTATION].copy()
+    expected[..., 1] = -expected[..., 1]
+    assert mpjpe(right.joints, expected) < 0.002          # retargeted onto the same humanoid
+    lh, rh = skeleton.JOINT_NAMES.index("l_hip"), skeleton.JOINT_NAMES.index("r_hip")
+
+    def turn(joints):  # degrees the hip line turns over the clip
+        v = joints[:, lh] - joints[:, rh]
+        return np.degrees(np.unwrap(np.arctan2(v[:, 1], v[:, 0]))[[0, -1]] @ [-1, 1])
+
+    assert turn(left.joints) > 20 and turn(right.joints) == pytest.approx(-turn(left.joints), abs=1.0)
+    back = mirrored_reference(right, humanoid)
+    assert mpjpe(back.joints, left.joints) < 0.002

@@ -104,3 +104,19 @@ def test_round0_follows_random_paths(config, humanoid):
     assert not np.allclose(paths[1][0], paths[1][1])  # different paths per env
     with pytest.raises(InputError, match="rollout mode"):
         BatchedImitationEnv(None, config, 2, seed=0, mode="rollout", humanoid=humanoid)
+
+
+def test_mirrored_training_adds_each_clips_mirror_to_training_only(refs, config, humanoid):
+    import dataclasses
+
+    mirrored = dataclasses.replace(config, env=dataclasses.replace(config.env, mirrored_training=True))
+    train = BatchedImitationEnv(refs, mirrored, 2, seed=0, mode="train", humanoid=humanoid)
+    assert train.bank.names == [r.name for r in refs] + [f"{r.name}~mirrored" for r in refs]
+    assert train.bank.seq_length.sum() == 2 * sum(len(r) for r in refs)
+    # Episodes start on the mirrors too.
+    starts = train.task.sample_start(np.random.default_rng(0), 400, config.env.max_episode_steps)[0]
+    assert set(starts) == set(range(2 * len(refs)))
+    rollout = BatchedImitationEnv(refs, mirrored, 2, seed=0, mode="rollout", humanoid=humanoid)
+    assert rollout.bank.names == [r.name for r in refs]
+    plain = BatchedImitationEnv(refs, config, 2, seed=0, mode="train", humanoid=humanoid)
+    assert plain.bank.names == [r.name for r in refs]
