@@ -18,7 +18,10 @@ learned policy must beat it on tracking error and on mean residual force.
 With ``leg_support`` (``imitator.controller``) the part of the root force that the feet on the
 floor can give is carried by the legs instead: it becomes leg joint torques (Jacobian transpose
 at the wanted centre of pressure) added to the PD targets, and only the rest stays in the
-residual wrench (docs/imitator.md, "Legs that carry the body").
+residual wrench (docs/imitator.md, "Legs that carry the body"). With ``pivot_friction`` the
+root torque also feeds forward the friction moment that a supporting box sole resists a turn
+with while the reference turns that foot about the vertical (docs/imitator.md, "Pivoting feet";
+off in the default profile).
 
 Use it as a policy on either driver's tensordicts::
 
