@@ -173,7 +173,7 @@ def test_pivot_torque_on_hand_made_soles(refs, config, humanoid):
     assert torque(heel, [10.0, 0.0]) == pytest.approx(mu * 500.0 * b)
     assert torque(one, [10.0, 0.0]) == 0.0     # a point contact resists no turn
     assert torque(flat, [0.0, 10.0]) == 0.0    # the turning foot carries nothing
-    assert mu * 500.0 * np.hypot(a, b) > 20.0  # (N m: as much as the yaw PD gives at 30 degrees)
+    assert mu * 500.0 * np.hypot(a, b) > 20.0  # (N m: as much as the yaw PD gives some 15 degrees off)
 
 
 def test_feeding_the_pivots_friction_forward_keeps_a_pirouette_on_track(demo, config, humanoid):
