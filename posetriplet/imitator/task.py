@@ -98,7 +98,7 @@ class ReferenceBank:
     ``seq_start[s]``/``seq_length[s]`` locate clip ``s``; ``index(seq, frame)`` clamps
     the frame into the clip and returns rows of the arrays ``qpos``, ``qvel``,
     ``joints``, ``rot`` (root rotation), ``joint_vel`` (finite differences of
-    ``joints``) and ``has_pose``; :meth:`angular_momentum` is computed on first use.
+    ``joints``) and ``has_pose``; :meth:`angular_momentum` and :meth:`foot_spin` are computed on first use.
     """
 
     def __init__(self, references: list[ReferenceMotion], humanoid: Humanoid, fps: float,
@@ -130,47 +130,39 @@ class ReferenceBank:
         self._model = humanoid.model
         self._pelvis = humanoid.pelvis_id
         self._feet = [humanoid.model.body(f"{side}_foot").id for side in ("l", "r")]
-        self._angular_momentum = None
-        self._foot_spin = None
+        self._reference_dynamics = None
 
     def angular_momentum(self) -> np.ndarray:
         """``(frames, 3)``: the whole body's angular momentum about its centre of mass, world
         frame (kg m^2/s), in every row, from the reference's own ``qpos`` and ``qvel`` on the
         humanoid (MuJoCo's ``subtree_angmom`` of the pelvis, the root of every body)."""
-        if self._angular_momentum is None:
-            self._angular_momentum = self._momentum_of(self.qpos, self.qvel)
-        return self._angular_momentum
+        return self._dynamics()[0]
 
     def foot_spin(self) -> np.ndarray:
         """``(frames, 2)``: the left and right foot's angular velocity about the vertical
-        (rad/s, world frame), from the reference's own ``qpos`` and ``qvel``; computed on first use."""
-        if self._foot_spin is None:
-            self._foot_spin = self._foot_spin_of(self.qpos, self.qvel)
-        return self._foot_spin
+        (rad/s, world frame), from the reference's own ``qpos`` and ``qvel``."""
+        return self._dynamics()[1]
 
-    def _foot_spin_of(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    def _dynamics(self) -> tuple[np.ndarray, np.ndarray]:
+        # Both features come from one forward pass per frame, computed on first use.
+        if self._reference_dynamics is None:
+            self._reference_dynamics = self._dynamics_of(self.qpos, self.qvel)
+        return self._reference_dynamics
+
+    def _dynamics_of(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         m = self._model
         d = mujoco.MjData(m)
-        out = np.empty((len(qpos), 2))
+        momentum, spin = np.empty((len(qpos), 3)), np.empty((len(qpos), 2))
         velocity = np.empty(6)
         for k, (q, v) in enumerate(zip(qpos, qvel)):
             d.qpos[:], d.qvel[:] = q, v
             mujoco.mj_forward(m, d)
             for f, body in enumerate(self._feet):
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
-                out[k, f] = velocity[2]
-        return out
-
-    def _momentum_of(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        m = self._model
-        d = mujoco.MjData(m)
-        out = np.empty((len(qpos), 3))
-        for k, (q, v) in enumerate(zip(qpos, qvel)):
-            d.qpos[:], d.qvel[:] = q, v
-            mujoco.mj_forward(m, d)
+                spin[k, f] = velocity[2]
             mujoco.mj_subtreeVel(m, d)
-            out[k] = d.subtree_angmom[self._pelvis]
-        return out
+            momentum[k] = d.subtree_angmom[self._pelvis]
+        return momentum, spin
 
     def __len__(self) -> int:
         return len(self.names)
@@ -185,10 +177,9 @@ class ReferenceBank:
         self.rot[rows] = quat_to_mat(reference.qpos[:, 3:7])
         self.joint_vel[rows] = _finite_velocity(reference.joints, self.fps)
         self.has_pose[rows] = 0.0 if reference.report.get("round0") else 1.0
-        if self._angular_momentum is not None:  # (round-0 slots change every episode: only this one)
-            self._angular_momentum[rows] = self._momentum_of(reference.qpos, reference.qvel)
-        if self._foot_spin is not None:
-            self._foot_spin[rows] = self._foot_spin_of(reference.qpos, reference.qvel)
+        if self._reference_dynamics is not None:  # (round-0 slots change every episode: only this one)
+            for cached, fresh in zip(self._reference_dynamics, self._dynamics_of(reference.qpos, reference.qvel)):
+                cached[rows] = fresh
 
     def index(self, seq: np.ndarray, frame: np.ndarray) -> np.ndarray:
         frame = np.clip(frame, 0, self.seq_length[seq] - 1)
