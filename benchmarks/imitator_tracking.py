@@ -40,6 +40,13 @@ Variants (the force trade-off): ``--override`` merges a JSON object into the pro
         [--noisy-policy CKPT]   (evaluate this checkpoint on the noisy clips instead of fine-tuning)
         [--noise-draws 1]   (noise draws of the training clips fine-tuned on)
         [--frames N] [--noisy-frames N]   (budgets in PPO frames instead of --minutes / --noisy-minutes)
+        [--hallucinated N]   (train on N hallucinated sequences too, see below)
+
+With ``--hallucinated N`` the profile's hallucinator is trained on the training clips (clean
+mocap; the loop trains it on imitated estimates) and generates ``N`` sequences in-betweened from
+key frames of different training clips (``hallucinate.generate``, ``num_sequences`` = N), which
+join the clean training bank (cloning and PPO): new motion, not a copy of a clip trained on. The
+held-out clips are never seen by the hallucinator either.
 
 Prints one JSON object as the last line.
 """
@@ -126,6 +133,23 @@ def noisy_copy(motion: MotionSet, sigma: float, seed: int, smoothing: float = 0.
                      {"fps": motion.sequence_fps()}, fps=motion.fps)
 
 
+def hallucinated_references(motion: MotionSet, config, count: int, humanoid, fps: float):
+    """``count`` sequences hallucinated from ``motion``'s clips by the profile's hallucinator,
+    trained on them, as references; and a summary (training and generation)."""
+    from posetriplet.hallucinator.generate import hallucinate
+    from posetriplet.hallucinator.jobs import train_model
+
+    hc = config.hallucinate
+    hc = dataclasses.replace(hc, generate=dataclasses.replace(hc.generate, num_sequences=count))
+    start = time.perf_counter()
+    result, clips, summary = train_model(motion, hc, progress=False, source="trained_on clips")
+    generated = hallucinate(result.model, clips, hc, hc.train.fps, source="trained_on clips")
+    refs = references_from_motion_set(generated, humanoid, fps, source="hallucinated")
+    return refs, {"sequences": len(generated), "frames": int(generated.num_frames),
+                  "clips_trained_on": len(clips), "steps": summary["steps"],
+                  "seconds": time.perf_counter() - start}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/deepmimic_h36m17.npz")
@@ -146,6 +170,8 @@ def main():
                         help="independent noise draws of each training clip in the noisy fine-tune "
                              "(draw 0 is the one every noisy row is scored on)")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT))
+    parser.add_argument("--hallucinated", type=int, default=0,
+                        help="hallucinated sequences (from the training clips) added to the clean training bank")
     parser.add_argument("--gravity-fraction", type=float, default=None,
                         help="gravity feed-forward of the controller compared with (default: the "
                              "profile's imitator.controller, which is also what is cloned or added)")
@@ -176,6 +202,12 @@ def main():
     train = [i for i, n in enumerate(demo.names) if n not in args.held_out]
     sets = {"held_out": demo.select(held), "trained_on": demo.select(train)}
     clean = {k: references_from_motion_set(m, humanoid, sim.env.control_fps, source=k) for k, m in sets.items()}
+    hallucinated = []
+    if args.hallucinated < 0:
+        raise SystemExit(f"--hallucinated must be at least 0, got {args.hallucinated}")
+    if args.hallucinated:
+        hallucinated, result_hallucination = hallucinated_references(sets["trained_on"], config, args.hallucinated,
+                                                                     humanoid, sim.env.control_fps)
     noisy = {}
     if args.noisy_minutes > 0 or args.noisy_frames > 0 or args.noisy_policy:
         noisy = {k: references_from_motion_set(noisy_copy(m, args.noise, seed=0, smoothing=args.noise_smoothing), humanoid, sim.env.control_fps,
@@ -233,7 +265,7 @@ def main():
                                                                      "policy", "advantage", "update")},
                                    pretrain=None)
     else:
-        training = train_ppo(env_on(clean["trained_on"]), config.ppo, seed=seed,
+        training = train_ppo(env_on(clean["trained_on"] + hallucinated), config.ppo, seed=seed,
                              checkpoint_path=out_dir / "policy.pt", run_config=to_dict(config), controller=controller,
                              log=log, progress=False)
     policy = policy_of(training.model.eval())
@@ -273,6 +305,8 @@ def main():
                                                for h in (history[0], history[-1])] if history else None,
         },
     })
+    if hallucinated:
+        result["hallucination"] = result_hallucination
     if finetune is not None:
         result["noisy_finetune"] = {"ppo_frames": finetune.frames, "seconds": finetune.timing["total"],
                                     "noise_m": args.noise, "noise_smoothing_frames": args.noise_smoothing,
