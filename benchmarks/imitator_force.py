@@ -63,6 +63,8 @@ def main():
         weight = humanoid.total_mass * humanoid.gravity
         controller = ControllerConfig(gravity_fraction=fraction, leg_support=legs,
                                     **json.loads(args.controller))
+        # (the environment's too: its physics applies the controller's implicit yaw damping)
+        config = dataclasses.replace(config, controller=controller)
         kw = dict(humanoid=humanoid, num_envs=len(refs), progress=False,
                   make_policy=lambda env: BaselinePolicy(env.task, controller))
         rolled = rollout_references(None, refs, config, **kw)

@@ -10,7 +10,9 @@ critically damped PD on position and orientation (in units of the total mass and
 effective inertias); the orientation's feed-forward is either the reference pelvis's angular
 acceleration times those inertias or a share of the rate of change of the reference's
 whole-body angular momentum (``orientation_feedforward``). The gains were picked by a small grid search on walk, run,
-dance_a and kick; stiffer ones go unstable, as the wrench is held for a control step.
+dance_a and kick; stiffer ones go unstable, as the wrench is held for a control step. With
+``implicit_yaw_damping`` the physics applies the yaw share of the orientation damping itself, at
+every physics step (``task.root_damping``), and the torque gives only the rest of it.
 It is expressed as an action of the task (clipped to
 [-1, 1]), so the residual-force penalty and every metric apply to it unchanged; the
 learned policy must beat it on tracking error and on mean residual force.
@@ -145,6 +147,9 @@ class BaselinePolicy:
             alpha = alpha + (ref_ang_next - ref_ang) * fps
         inertia = np.array([c.tilt_inertia, c.tilt_inertia, c.yaw_inertia])
         torque = np.einsum("nji,nj->ni", inv, inertia * np.einsum("nij,nj->ni", inv, alpha))
+        # The physics already damps the root's rotation by task.root_damping (implicit yaw
+        # damping), at every physics step: the torque gives only the rest of the PD's damping.
+        torque += task.root_damping * ang
         if c.orientation_feedforward == "angular_momentum":
             # What turns the whole body is the change of its angular momentum, which the
             # pelvis's own acceleration times a fixed inertia underestimates in fast turns

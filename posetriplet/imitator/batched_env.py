@@ -104,7 +104,7 @@ from .. import skeleton
 from ..errors import InputError
 from ..humanoid.model import Humanoid
 from ..humanoid.retarget import ReferenceMotion
-from .physics import make_physics
+from .physics import make_physics, with_root_damping
 from .task import TERM_NAMES, ImitationTask, ImitatorConfig, ReferenceBank
 from .trajectories import path_reference, random_root_path
 
@@ -152,7 +152,8 @@ class BatchedImitationEnv(EnvBase):
         self.observation_size = self.task.observation_size
         self.action_size = self.task.action_size
         self.reward_term_names = TERM_NAMES
-        self.physics = make_physics(config.env.physics, self.humanoid.model, num_envs,
+        model = with_root_damping(self.humanoid.model, config.controller.root_damping)
+        self.physics = make_physics(config.env.physics, model, num_envs,
                                     config.env.num_threads)
         p = self.physics
         self._qpos, self._qvel, self._sites = p.qpos, p.qvel, p.site_xpos

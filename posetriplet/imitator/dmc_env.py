@@ -208,6 +208,11 @@ def make_dmc_env(references: list[ReferenceMotion] | None, config: ImitatorConfi
     """The imitation task in a dm_control environment (see the module docstring)."""
     task = ImitationDMTask(references, config, seed, mode, humanoid)
     physics = dm_mujoco.Physics.from_xml_string(task.humanoid.xml, task.humanoid.mjcf_model.get_assets())
+    damping = config.controller.root_damping
+    if damping > 0:  # as physics.with_root_damping does for the batched driver
+        from .physics import with_root_damping
+
+        physics.model.dof_damping[:] = with_root_damping(physics.model.ptr, damping).dof_damping
     # legacy_step=False: plain mj_step, as mujoco.batch; the legacy split (mj_step2 first)
     # reuses quantities computed before the new controls were set and drifts from it.
     return ImitationEnvironment(physics, task, time_limit=float("inf"),

@@ -20,6 +20,9 @@ differs. A backend holds ``num_envs`` simulations of one humanoid model and offe
   them cheaply (the no-learning controller then computes them per simulation);
 - ``name`` (``"mujoco"`` or ``"warp"``), ``num_envs``.
 
+Both are built on :func:`with_root_damping` of the humanoid's model (the controller's implicit
+yaw damping, when it has it).
+
 Backends: :class:`MujocoBatchPhysics` here (``mujoco.batch.Batch``; its state arrays are the
 live simulation rows, so a write to ``qpos``/``qvel`` reaches the simulation) and
 :class:`~.warp_driver.WarpPhysics` (MuJoCo Warp; its state arrays are host copies of the
@@ -29,6 +32,7 @@ Warp arrays, which it also exposes as torch views). :func:`make_physics` picks o
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 
 import mujoco
@@ -82,6 +86,24 @@ class MujocoBatchPhysics:
             failed[np.asarray(e.ids, dtype=np.int64)] = True
         failed |= self.warning[:, :, 1].sum(-1) > warnings_before
         return failed
+
+
+def with_root_damping(model: mujoco.MjModel, damping: float) -> mujoco.MjModel:
+    """``model`` itself, or with ``damping`` > 0 a copy whose root (free joint) rotational
+    degrees of freedom are damped by ``damping`` N m s/rad (``imitator.controller.root_damping``):
+    MuJoCo's implicit integrators apply it at every physics step, where a damping torque held
+    for a control step goes unstable."""
+    if damping <= 0:
+        return model
+    if model.njnt == 0 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+        raise InputError("imitator.controller.implicit_yaw_damping", "the model's first joint is not a free root joint")
+    if model.opt.integrator not in (mujoco.mjtIntegrator.mjINT_IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                                    mujoco.mjtIntegrator.mjINT_EULER):
+        raise InputError("imitator.controller.implicit_yaw_damping",
+                         "root damping is integrated implicitly only by the euler, implicit and implicitfast integrators")
+    damped = copy.copy(model)
+    damped.dof_damping[model.jnt_dofadr[0] + 3:model.jnt_dofadr[0] + 6] += damping
+    return damped
 
 
 def warp_available() -> bool:

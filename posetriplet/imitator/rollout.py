@@ -81,13 +81,19 @@ def physics_metrics(joints: np.ndarray, fps: float) -> dict:
     }
 
 
-def _wrench_of(env, action: np.ndarray) -> np.ndarray:
+def _wrench_of(env, action: np.ndarray, info=None) -> np.ndarray:
     """Residual root force and torque (N, N m), in the heading frame, of the actions the
     environment applied (``("info", "applied_action")``: the policy's, plus the controller's
-    with ``env.base_controller``; non-finite ones are zeroed there, and here)."""
+    with ``env.base_controller``; non-finite ones are zeroed there, and here), plus the torque
+    of the physics' own root damping (``task.root_damping``) at the state the step reached
+    (``info``'s ``qpos``, ``qvel``)."""
     task = env.task
     action = np.nan_to_num(np.asarray(action, dtype=np.float64), nan=0.0, posinf=1.0, neginf=-1.0)
-    return np.clip(action[:, task.num_hinges:], -1.0, 1.0) * task.wrench_scale
+    wrench = np.clip(action[:, task.num_hinges:], -1.0, 1.0) * task.wrench_scale
+    if task.root_damping and info is not None:
+        passive = task.passive_root_torque(info["qpos"].numpy(), info["qvel"].numpy())
+        wrench[:, 3:] += np.nan_to_num(passive)
+    return wrench
 
 
 def _body_weight(env) -> float:
@@ -248,7 +254,7 @@ def rollout_references(policy: Policy | None, references, config, *, humanoid, n
         ids = np.flatnonzero(mask & info["active"].numpy())
         j, q, v = info["joints"].numpy(), info["qpos"].numpy(), info["qvel"].numpy()
         reset, before = info["fail_safe"].numpy(), info["pre_reset_joints"].numpy()
-        w = _wrench_of(env, action) if action is not None else None
+        w = _wrench_of(env, action, info) if action is not None else None
         for i in ids:
             s, f = int(seq[i]), int(frame[i])
             if f >= lengths[s]:
@@ -337,7 +343,7 @@ def rollout_round0(policy: Policy | None, config, *, humanoid, num_sequences: in
             out, td = env.step_and_maybe_reset(td)
             nxt = out["next"]
             ids = np.flatnonzero(running)
-            w = _wrench_of(env, nxt["info", "applied_action"].numpy())
+            w = _wrench_of(env, nxt["info", "applied_action"].numpy(), nxt["info"])
             put(nxt, ids, w, nxt["reward"].numpy()[:, 0])
             diverged[ids] += nxt["info", "diverged"].numpy()[ids]
             done = nxt["done"].numpy()[:, 0]

@@ -213,6 +213,9 @@ class ImitationTask:
         weight = h.total_mass * h.gravity
         self.wrench_scale = np.concatenate([np.full(3, config.env.root_force_scale * weight),
                                             np.full(3, config.env.root_torque_scale * weight)])
+        # Damping of the root's rotation that the environments' physics applies (the
+        # controller's implicit yaw damping): a residual torque too, counted by rollouts.
+        self.root_damping = config.controller.root_damping
         w = config.reward.round0_weights if round0 else config.reward.weights
         weights = np.array([getattr(w, n) for n in TERM_NAMES], dtype=np.float64)
         if weights.sum() <= 0 or (weights < 0).any():
@@ -252,6 +255,17 @@ class ImitationTask:
         wrench = np.concatenate([np.einsum("nij,nj->ni", heading, local[:, :3]),
                                  np.einsum("nij,nj->ni", heading, local[:, 3:])], axis=1)
         return target, wrench
+
+    def passive_root_torque(self, qpos, qvel) -> np.ndarray:
+        """``(N, 3)`` torque, heading frame, that the physics' root damping
+        (:attr:`root_damping`) applies at the state ``qpos``, ``qvel``: minus the damping
+        times the root's angular velocity (zeros without it)."""
+        qpos, qvel = np.atleast_2d(qpos), np.atleast_2d(qvel)
+        if not self.root_damping:
+            return np.zeros((len(qpos), 3))
+        rot = quat_to_mat(qpos[:, 3:7])
+        inv = np.swapaxes(yaw_matrix(heading_of(rot)), 1, 2)
+        return -self.root_damping * np.einsum("nij,njk,nk->ni", inv, rot, qvel[:, 3:6])
 
     # -- observation -----------------------------------------------------------------------
     def observe(self, qpos, qvel, joints, seq, frame) -> np.ndarray:

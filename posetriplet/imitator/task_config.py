@@ -5,6 +5,8 @@ Kept free of heavy imports so that loading a config does not load MuJoCo.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 from ..errors import InputError
@@ -320,6 +322,22 @@ class ControllerConfig:
     pivot_rate: float = 1.0
     """Reference foot turn rate (rad/s) at and above which the whole share is fed forward
     (below it, in proportion)."""
+    implicit_yaw_damping: bool = False
+    """The yaw share of the orientation PD's damping, ``2 x 2 pi orientation_frequency x
+    yaw_inertia`` (N m s/rad, :attr:`root_damping`), is applied by the physics as damping of the
+    root's three rotational degrees of freedom, which MuJoCo's implicit integrators integrate at
+    every physics step, instead of as a torque held for a control step; the controller's root
+    torque gives the rest of the PD. Held for a 30 Hz control step, damping that stiff goes
+    unstable (docs/imitator.md, "Implicit yaw damping"). The environments' physics gets it whenever
+    this is on; rollouts count it in the residual torque."""
+
+    @property
+    def root_damping(self) -> float:
+        """N m s/rad on each of the root's rotational degrees of freedom that the physics applies
+        (0 without ``implicit_yaw_damping``)."""
+        if not self.implicit_yaw_damping:
+            return 0.0
+        return 2.0 * (2.0 * math.pi * self.orientation_frequency) * self.yaw_inertia
 
     def __post_init__(self):
         if not 0.0 <= self.leg_support <= 1.0:

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from posetriplet.imitator.baseline import BaselinePolicy
 from posetriplet.imitator.batched_env import BatchedImitationEnv
@@ -318,3 +319,71 @@ def test_the_force_term_penalises_the_applied_or_the_policys_own_wrench(refs, co
     assert (values["applied", "zero"] < 1.0).all() and values["applied", "zero"].min() < 0.5
     with pytest.raises(InputError, match="residual_force_of"):
         env_for("controller")
+
+
+def _controller_on(clip, demo, config, humanoid, **fields):
+    """P1 (m), terminations and jitter ratio of the profile-like controller (legs carrying the
+    body, the angular-momentum feed-forward, force capped at 0.5 bw) on one demo clip."""
+    import dataclasses
+
+    from posetriplet import metrics
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    ref = reference_from_joints(*demo[clip], humanoid, 30.0, clip)
+    cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward="angular_momentum",
+                                               **fields),
+                              env=dataclasses.replace(config.env, root_force_scale=0.5))
+    env = BatchedImitationEnv([ref], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
+    with torch.no_grad():
+        roll = env.rollout(len(ref) - 1, BaselinePolicy(env.task), break_when_any_done=False)
+    nxt = roll["next"]
+    sim = nxt["info", "pre_reset_joints"].numpy()[0]
+    target = env.bank.joints[env.bank.index(nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy())][0]
+    error = np.linalg.norm((sim - sim[:, :1]) - (target - target[:, :1]), axis=-1)
+    return (float(np.nanmean(error)), int(env.terminations.sum()),
+            float(metrics.jitter(sim, 30.0) / metrics.jitter(target, 30.0)))
+
+
+def test_implicit_yaw_damping_moves_the_pds_damping_into_the_physics(refs, config, humanoid):
+    """At one state, the controller's torque with implicit yaw damping plus the physics' own
+    damping torque is the torque without it: the PD is the same, only where it is integrated."""
+    import dataclasses
+
+    torques = {}
+    for implicit in (False, True):
+        cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward="angular_momentum",
+                                                   yaw_inertia=1.0, implicit_yaw_damping=implicit),
+                                  env=dataclasses.replace(config.env, root_force_scale=0.5))
+        env = BatchedImitationEnv(refs[:1], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
+        task = env.task
+        qpos, qvel = task.reference_state(np.array([0]), np.array([5]))
+        qvel = qvel.copy()
+        qvel[0, 3:6] += [0.3, -0.2, 1.5]  # turning off the reference, about every axis
+        action = BaselinePolicy(task).actions(qpos, qvel, np.array([0]), np.array([5]))
+        assert np.abs(action).max() < 1.0  # nothing clipped: the torques compare as computed
+        torque = action[:, task.num_hinges + 3:] * task.wrench_scale[3:]
+        torques[implicit] = torque + task.passive_root_torque(qpos, qvel)
+        if implicit:
+            # 2 x (2 pi x 2 Hz) x 1 kg m^2 on each rotational dof of the root
+            assert task.root_damping == pytest.approx(8 * np.pi)
+            rot = Rotation.from_quat(qpos[0, 3:7], scalar_first=True).as_matrix()
+            assert np.linalg.norm(task.passive_root_torque(qpos, qvel)) == pytest.approx(
+                8 * np.pi * np.linalg.norm(rot @ qvel[0, 3:6]))
+        else:
+            assert task.root_damping == 0.0 and not task.passive_root_torque(qpos, qvel).any()
+    np.testing.assert_allclose(torques[True], torques[False], atol=1e-9)
+
+
+def test_implicit_yaw_damping_keeps_a_stiffer_yaw_pd_stable(demo, config, humanoid):
+    # Measured on walk at 1.5 kg m^2: P1 34.4 -> 23.5 mm, jitter 2.35x -> 0.56x the reference's
+    # (held for a 30 Hz control step the yaw damping overshoots the pelvis's own small inertia).
+    held_p1, _, held_jitter = _controller_on("walk", demo, config, humanoid, yaw_inertia=1.5)
+    p1, _, jitter = _controller_on("walk", demo, config, humanoid, yaw_inertia=1.5, implicit_yaw_damping=True)
+    print(f"walk, yaw inertia 1.5: P1 {1000 * held_p1:.1f} -> {1000 * p1:.1f} mm, jitter {held_jitter:.2f} -> {jitter:.2f}")
+    assert jitter < 0.5 * held_jitter and p1 < held_p1 - 0.005
+    # The profile's gains on spin: 87.5 -> 81.3 mm, 1 -> 0 terminations, jitter 1.95x -> 0.62x.
+    held_p1, held_terms, held_jitter = _controller_on("spin", demo, config, humanoid, yaw_inertia=1.0)
+    p1, terms, jitter = _controller_on("spin", demo, config, humanoid, yaw_inertia=1.0, implicit_yaw_damping=True)
+    print(f"spin, yaw inertia 1.0: P1 {1000 * held_p1:.1f} -> {1000 * p1:.1f} mm, terminations {held_terms} -> {terms}, "
+          f"jitter {held_jitter:.2f} -> {jitter:.2f}")
+    assert p1 < held_p1 - 0.003 and terms <= held_terms and jitter < 0.5 * held_jitter

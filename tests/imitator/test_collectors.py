@@ -143,7 +143,7 @@ def test_every_backend_trains_the_same_task_alike(local_ray, refs, humanoid):
 
     # (the plain environment, so that the controller is cloned first, as this test's title says)
     smoke = load_config("smoke", {"imitator": {"env": {"base_controller": False, "root_force_scale": 1.5},
-                                               "controller": {"leg_support": 0.0}}})
+                                               "controller": {"leg_support": 0.0, "implicit_yaw_damping": False}}})
     factory = ImitationEnvFactory(refs, smoke.imitator, humanoid)
     ppo = dataclasses.replace(smoke.ppo, budget=BudgetConfig(total_frames=6 * 128))
 

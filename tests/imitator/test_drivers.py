@@ -57,3 +57,25 @@ def test_dm_control_driver_survives_a_diverging_step(refs, config, humanoid):
     assert ts.last() and ts.discount == 0.0 and ts.reward == 0.0
     assert np.isfinite(ts.observation["observation"]).all() and np.isfinite(env.physics.data.qpos).all()
     assert env.task.num_diverged == 1
+
+
+def test_drivers_agree_with_implicit_yaw_damping(refs, config, humanoid):
+    """Both drivers' physics damp the root's rotation by the controller's root damping."""
+    import dataclasses
+
+    config = dataclasses.replace(config, env=dataclasses.replace(config.env, base_controller=True),
+                                 controller=dataclasses.replace(config.controller, implicit_yaw_damping=True))
+    batched = BatchedImitationEnv(refs, config, 1, seed=3, mode="train", humanoid=humanoid)
+    dm = make_dmc_env(refs, config, seed=3, mode="train", humanoid=humanoid)
+    assert dm.physics.model.dof_damping[3:6] == pytest.approx([config.controller.root_damping] * 3)
+    assert not dm.physics.model.dof_damping[:3].any() and config.controller.root_damping > 0
+    td, ts = batched.reset(), dm.reset()
+    rng = np.random.default_rng(1)
+    for step in range(30):
+        action = (0.3 * rng.uniform(-1, 1, batched.action_size)).astype(np.float32)
+        out = batched.step(td.set("action", torch.from_numpy(action[None])))["next"]
+        ts = dm.step(action.astype(np.float64))
+        np.testing.assert_allclose(out["observation"][0].numpy(), ts.observation["observation"], atol=1e-5)
+        if ts.last():
+            break
+        td = out

@@ -9,14 +9,17 @@ import torch
 from posetriplet.config import load_config
 from posetriplet.formats.demo import load_demo_mocap
 from posetriplet.humanoid.retarget import references_from_motion_set
+from posetriplet.imitator.batched_env import BatchedImitationEnv
 from posetriplet.imitator.imitate import imitate, make_humanoid
 from posetriplet.humanoid.retarget import ReferenceMotion
 from posetriplet.imitator.rollout import _finish, rollout_references, rollout_round0, tracking_errors
 from posetriplet.store import MotionSet, read_store, write_store
 
-#: The plain environment (a zero action is PD tracking alone, nothing holds the body up), not
-#: the profile's residual policy on the controller: these tests are of the rollout machinery.
-PLAIN = {"imitator": {"env": {"base_controller": False, "root_force_scale": 1.5}, "controller": {"leg_support": 0.0}}}
+#: The plain environment (a zero action is PD tracking alone: nothing holds the body up or damps
+#: its root), not the profile's residual policy on the controller: these tests are of the rollout
+#: machinery.
+PLAIN = {"imitator": {"env": {"base_controller": False, "root_force_scale": 1.5},
+                      "controller": {"leg_support": 0.0, "implicit_yaw_damping": False}}}
 CONFIG = load_config("smoke", PLAIN)
 
 
@@ -78,6 +81,22 @@ def test_every_frame_recorded_and_terminations_counted(references, humanoid):
     assert result.summary["residual_force_body_weights"] == pytest.approx(1.5, rel=1e-3)
     np.testing.assert_allclose(np.abs(motion.frames["residual_wrench"][:, 1]).max(),
                                1.5 * humanoid.total_mass * humanoid.gravity, rtol=1e-4)
+
+
+def test_the_physics_root_damping_counts_as_residual_torque(references, humanoid):
+    """With the controller's implicit yaw damping the physics damps the root's rotation: a
+    residual torque the actions do not show, which the rollout counts."""
+    config = load_config("smoke", {**PLAIN, "imitator": {**PLAIN["imitator"], "controller": {
+        "leg_support": 0.0, "implicit_yaw_damping": True}}}).imitator
+    result = rollout_references(zero_policy(humanoid.num_hinges + 6), references[:1], config, humanoid=humanoid,
+                                num_envs=1, progress=False)
+    env_task = BatchedImitationEnv(references[:1], config, 1, humanoid=humanoid, mode="rollout").task
+    frames = result.motion.frames
+    wrench = frames["residual_wrench"].astype(np.float64)
+    assert not wrench[:, :3].any()  # a zero action: no force
+    expected = env_task.passive_root_torque(frames["qpos"].astype(np.float64), frames["qvel"].astype(np.float64))
+    np.testing.assert_allclose(wrench[1:, 3:], expected[1:], rtol=1e-4, atol=1e-3)
+    assert result.summary["residual_torque_body_weight_metres"] > 0.001
 
 
 def test_rollout_is_deterministic(references, humanoid):

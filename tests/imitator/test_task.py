@@ -431,3 +431,20 @@ def test_reference_foot_spin_on_hand_made_states(humanoid):
     bank.replace(0, _standing_clip(humanoid, spinning))
     np.testing.assert_allclose(bank.foot_spin()[:3], 2.0, rtol=1e-9)
     np.testing.assert_allclose(bank.foot_spin()[3:], 0.0, atol=1e-9)
+
+
+def test_with_root_damping_damps_the_roots_rotation_only(humanoid):
+    import mujoco
+
+    from posetriplet.imitator.physics import with_root_damping
+
+    model = humanoid.model
+    assert with_root_damping(model, 0.0) is model
+    damped = with_root_damping(model, 7.0)
+    np.testing.assert_allclose(damped.dof_damping[3:6] - model.dof_damping[3:6], 7.0)
+    np.testing.assert_array_equal(np.delete(damped.dof_damping, [3, 4, 5]), np.delete(model.dof_damping, [3, 4, 5]))
+    assert not model.dof_damping[:6].any()  # the humanoid's own model is left as it was
+    hinge_only = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint type='hinge'/><geom size='.1'/></body></worldbody></mujoco>")
+    with pytest.raises(InputError, match="not a free root joint"):
+        with_root_damping(hinge_only, 1.0)
