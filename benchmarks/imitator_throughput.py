@@ -66,8 +66,11 @@ def demo_references(sim, path: str = "data/deepmimic_h36m17.npz"):
 
 
 def physics_limit(humanoid, refs, config, envs: int, threads: int, seconds: float) -> float:
-    """Raw mujoco.rollout control steps/s (physics steps/s / substeps)."""
-    m = humanoid.model
+    """Raw mujoco.rollout control steps/s (physics steps/s / substeps), of the model the
+    environments simulate (with the controller's root damping, when it has it)."""
+    from posetriplet.imitator.physics import with_root_damping
+
+    m = with_root_damping(humanoid.model, config.controller.root_damping)
     datas = [mujoco.MjData(m) for _ in range(threads)]
     d = mujoco.MjData(m)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS

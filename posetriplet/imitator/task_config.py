@@ -6,7 +6,6 @@ Kept free of heavy imports so that loading a config does not load MuJoCo.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 from ..errors import InputError
