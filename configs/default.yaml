@@ -38,13 +38,12 @@ imitator:
   # against 36.2-40.6 and 47.1-50.0 mm (docs/imitator.md, "Feeding the body's angular momentum forward").
   # The yaw share of the orientation PD's damping is integrated implicitly by the physics (damping
   # of the root's rotation) instead of held for a control step, which lets the yaw PD be twice as
-  # stiff (1 kg m^2) without going unstable. Three seeds on each held-out split against the
-  # previous default: clean unseen clips 31.8-33.1 and 42.9-48.3 mm against 32.3-36.4 and
-  # 46.4-50.2, noisy ones 42.4-45.8 and 48.8-51.6 mm from the truth against 45.0-46.1 and
-  # 52.9-59.8; more force on the second split (0.271-0.291 bw against 0.260-0.279)
-  # (docs/imitator.md, "Implicit yaw damping").
+  # stiff (1 kg m^2) and the orientation PD faster (2.5 Hz) without going unstable. Three seeds on
+  # each held-out split: clean unseen clips 28.3-30.1 and 40.8-43.3 mm against 32.3-36.4 and 46.4-50.2 before
+  # (the angular-momentum feed-forward alone), noisy ones 39.3-40.8 and 45.2-49.0 mm from the truth against
+  # 45.0-46.1 and 52.9-59.8 (docs/imitator.md, "Implicit yaw damping").
   controller: {leg_support: 1.0, orientation_feedforward: angular_momentum, yaw_inertia: 1.0,
-               implicit_yaw_damping: true}
+               implicit_yaw_damping: true, orientation_frequency: 2.5}
 # Estimator: a narrow VideoPose3D net (width 256, receptive field 27) that trains in
 # minutes on 2 cores (the paper's width 1024 is compute-starved here); lr decays to 0.1x.
 # Joints the detector is less than 0.7 sure of are interpolated over time before lifting:
