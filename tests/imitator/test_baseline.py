@@ -123,28 +123,8 @@ def test_controller_config_errors(fields, message):
 
 
 def test_feeding_the_bodys_angular_momentum_forward_keeps_a_spin_on_track(demo, config, humanoid):
-    import dataclasses
-
-    from posetriplet.humanoid.retarget import reference_from_joints
-
-    spin = reference_from_joints(*demo["spin"], humanoid, 30.0, "spin")
-    steps = len(spin) - 1
-
-    def p1_and_terminations(feedforward):
-        # the profile's controller: legs carrying the body, the root's force capped at 0.5 bw
-        cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward=feedforward),
-                                  env=dataclasses.replace(config.env, root_force_scale=0.5))
-        env = BatchedImitationEnv([spin], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
-        with torch.no_grad():
-            roll = env.rollout(steps, BaselinePolicy(env.task), break_when_any_done=False)
-        nxt = roll["next"]
-        sim = nxt["info", "pre_reset_joints"].numpy()[0]
-        ref = env.bank.joints[env.bank.index(nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy())][0]
-        error = np.linalg.norm((sim - sim[:, :1]) - (ref - ref[:, :1]), axis=-1)
-        return float(np.nanmean(error)), int(env.terminations.sum())
-
-    pelvis, pelvis_terms = p1_and_terminations("pelvis")
-    momentum, momentum_terms = p1_and_terminations("angular_momentum")
+    pelvis, pelvis_terms, _ = _controller_on("spin", demo, config, humanoid, orientation_feedforward="pelvis")
+    momentum, momentum_terms, _ = _controller_on("spin", demo, config, humanoid)
     # Measured: 130.9 -> 106.0 mm P1, 2 -> 1 terminations: the pelvis's acceleration times a
     # fixed inertia lags the turn by up to 69 degrees where the arms swing out.
     assert momentum < pelvis - 0.015 and momentum_terms <= pelvis_terms
@@ -178,27 +158,8 @@ def test_pivot_torque_on_hand_made_soles(refs, config, humanoid):
 
 
 def test_feeding_the_pivots_friction_forward_keeps_a_pirouette_on_track(demo, config, humanoid):
-    import dataclasses
-
-    from posetriplet.humanoid.retarget import reference_from_joints
-
-    dance = reference_from_joints(*demo["dance_a"], humanoid, 30.0, "dance_a")
-
-    def p1_and_terminations(pivot_friction):
-        cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward="angular_momentum",
-                                                   pivot_friction=pivot_friction, pivot_rate=6.0),
-                                  env=dataclasses.replace(config.env, root_force_scale=0.5))
-        env = BatchedImitationEnv([dance], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
-        with torch.no_grad():
-            roll = env.rollout(len(dance) - 1, BaselinePolicy(env.task), break_when_any_done=False)
-        nxt = roll["next"]
-        sim = nxt["info", "pre_reset_joints"].numpy()[0]
-        ref = env.bank.joints[env.bank.index(nxt["info", "sequence"].numpy(), nxt["info", "frame"].numpy())][0]
-        error = np.linalg.norm((sim - sim[:, :1]) - (ref - ref[:, :1]), axis=-1)
-        return float(np.nanmean(error)), int(env.terminations.sum())
-
-    without, without_terms = p1_and_terminations(0.0)
-    with_pivot, with_terms = p1_and_terminations(1.0)
+    without, without_terms, _ = _controller_on("dance_a", demo, config, humanoid, pivot_friction=0.0, pivot_rate=6.0)
+    with_pivot, with_terms, _ = _controller_on("dance_a", demo, config, humanoid, pivot_friction=1.0, pivot_rate=6.0)
     print(f"dance_a P1 {1000 * without:.1f} -> {1000 * with_pivot:.1f} mm, terminations {without_terms} -> {with_terms}")
     # dance_a turns on its left foot at up to 850 degrees/s; the box sole held the turn back.
     assert with_pivot < without - 0.008 and with_terms <= without_terms
@@ -323,15 +284,16 @@ def test_the_force_term_penalises_the_applied_or_the_policys_own_wrench(refs, co
 
 def _controller_on(clip, demo, config, humanoid, **fields):
     """P1 (m), terminations and jitter ratio of the profile-like controller (legs carrying the
-    body, the angular-momentum feed-forward, force capped at 0.5 bw) on one demo clip."""
+    body, the angular-momentum feed-forward unless ``fields`` say otherwise, force capped at
+    0.5 bw) on one demo clip."""
     import dataclasses
 
     from posetriplet import metrics
     from posetriplet.humanoid.retarget import reference_from_joints
 
     ref = reference_from_joints(*demo[clip], humanoid, 30.0, clip)
-    cfg = dataclasses.replace(_with_controller(config, leg_support=1.0, orientation_feedforward="angular_momentum",
-                                               **fields),
+    fields = {"leg_support": 1.0, "orientation_feedforward": "angular_momentum", **fields}
+    cfg = dataclasses.replace(_with_controller(config, **fields),
                               env=dataclasses.replace(config.env, root_force_scale=0.5))
     env = BatchedImitationEnv([ref], cfg, 1, seed=0, mode="rollout", humanoid=humanoid)
     with torch.no_grad():
