@@ -241,15 +241,32 @@ def wrench_penalty_of(loc: torch.Tensor) -> torch.Tensor:
     return loc[..., -NUM_ROOT_ACTIONS:].pow(2).mean()
 
 
+def joint_penalty_of(loc: torch.Tensor) -> torch.Tensor:
+    """Mean square of a mean action ``loc`` over its joint dimensions (those before the
+    residual wrench's; action units, before the environment's clip):
+    ``ppo.loss.residual_joint_coeff``'s term; zero for an action of the wrench alone."""
+    joints = loc[..., :max(loc.shape[-1] - NUM_ROOT_ACTIONS, 0)]
+    return joints.pow(2).mean() if joints.shape[-1] else loc.sum() * 0.0
+
+
 def residual_wrench_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
     """:func:`wrench_penalty_of` the policy's mean action for raw ``observation``."""
+    return wrench_penalty_of(_mean_action(model, observation))
+
+
+def residual_joint_penalty(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
+    """:func:`joint_penalty_of` the policy's mean action for raw ``observation``."""
+    return joint_penalty_of(_mean_action(model, observation))
+
+
+def _mean_action(model: ActorCritic, observation: torch.Tensor) -> torch.Tensor:
     loc, _ = model.actor_net(model.normalize(observation))
-    return wrench_penalty_of(loc)
+    return loc
 
 
 class _ActorMeans:
     """The policy means the PPO loss's own actor forward computes (a forward hook on
-    ``actor_net``), so the wrench term needs no second forward pass of the actor."""
+    ``actor_net``), so the wrench and joint terms need no second forward pass of the actor."""
 
     def __init__(self, model: ActorCritic):
         self.means: list[torch.Tensor] = []
@@ -407,11 +424,13 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             flat = batch.reshape(-1)
             sums = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0,
                     "kl_approx": 0.0, "clip_fraction": 0.0}
-            if config.loss.residual_wrench_coeff > 0:
-                sums["loss_residual_wrench"] = 0.0
+            residual_terms = {name: coeff for name, coeff in (
+                ("loss_residual_wrench", config.loss.residual_wrench_coeff),
+                ("loss_residual_joint", config.loss.residual_joint_coeff)) if coeff > 0}
+            sums.update({name: 0.0 for name in residual_terms})
             steps = 0
             with timeit(_TIMERS["update"]):
-                actor_means = _ActorMeans(model) if config.loss.residual_wrench_coeff > 0 else None
+                actor_means = _ActorMeans(model) if residual_terms else None
                 minibatches.empty()
                 # Only what the loss reads: copying the whole batch (next observations, info)
                 # into the buffer and every minibatch took 4x the time of these five keys.
@@ -432,10 +451,12 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                         total = total + out["loss_entropy"]
                     if actor_means is not None:
                         loc = actor_means.take()
-                        penalty = wrench_penalty_of(loc) if loc is not None else \
-                            residual_wrench_penalty(model, minibatch["observation"])
-                        out["loss_residual_wrench"] = config.loss.residual_wrench_coeff * penalty
-                        total = total + out["loss_residual_wrench"]
+                        if loc is None:  # fallback: the loss ran the actor other than once
+                            loc = _mean_action(model, minibatch["observation"])
+                        for name, coeff in residual_terms.items():
+                            penalty = wrench_penalty_of(loc) if name == "loss_residual_wrench" else joint_penalty_of(loc)
+                            out[name] = coeff * penalty
+                            total = total + out[name]
                     optimizer.zero_grad(set_to_none=True)
                     total.backward()
                     if config.optim.max_grad_norm > 0:

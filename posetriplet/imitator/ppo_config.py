@@ -117,11 +117,17 @@ class LossConfig:
     a direct pull of the wrench the policy adds to its controller's towards zero, beside the
     reward's residual-force term that PPO can only follow through its returns. 0 (the
     default): off."""
+    residual_joint_coeff: float = 0.0
+    """Weight of a loss term on the policy's mean joint residual (the mean square of the action
+    dimensions before the wrench's: the offsets of the PD targets from the reference, in action
+    units): a pull of the joints' correction towards the controller's, so that what the policy
+    learns on the hard clips does not shift the joints of motion the controller already tracks.
+    0 (the default): off."""
 
     def __post_init__(self):
-        if not self.residual_wrench_coeff >= 0:
-            raise InputError("ppo.loss.residual_wrench_coeff",
-                             f"must be zero or positive, got {self.residual_wrench_coeff!r}")
+        for name in ("residual_wrench_coeff", "residual_joint_coeff"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"ppo.loss.{name}", f"must be zero or positive, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)

@@ -55,7 +55,7 @@ class PointMassEnv(EnvBase):
                           truncated=false.clone(), batch_size=self.batch_size)
 
     def _step(self, tensordict):
-        action = tensordict["action"].clamp(-1, 1)
+        action = tensordict["action"][..., :2].clamp(-1, 1)
         self.vel = 0.8 * self.vel + 0.1 * action
         self.pos = self.pos + self.vel
         self.steps += 1
@@ -65,3 +65,13 @@ class PointMassEnv(EnvBase):
         truncated = (self.steps >= self.max_steps).unsqueeze(-1) & ~terminated
         return TensorDict(observation=self._obs(), reward=reward, done=terminated | truncated,
                           terminated=terminated, truncated=truncated, batch_size=self.batch_size)
+
+
+class PaddedPointMassEnv(PointMassEnv):
+    """The point mass with six more action dimensions after its two, which do nothing: an
+    action laid out like the imitator's (joints first, then the residual wrench's
+    :data:`~posetriplet.imitator.task.NUM_ROOT_ACTIONS`), the point mass's push as its joints."""
+
+    def __init__(self, num_envs: int = 8, seed: int = 0, max_steps: int = 40, device="cpu"):
+        super().__init__(num_envs, seed, max_steps, device)
+        self.action_spec = Bounded(-1.0, 1.0, (num_envs, 8), dtype=torch.float32)

@@ -14,7 +14,7 @@ from posetriplet.imitator.checkpoint import load_checkpoint
 from posetriplet.imitator.ppo import (MIN_STD, BudgetConfig, CollectorConfig, NetworkConfig, OptimConfig, PPOConfig,
                                       build_actor_critic, train_ppo, training_env)
 
-from .point_mass import OFFSET, PointMassEnv
+from .point_mass import OFFSET, PaddedPointMassEnv, PointMassEnv
 
 CONFIG = PPOConfig(collector=CollectorConfig(num_envs=16, steps_per_env=32),
                    optim=OptimConfig(minibatch_size=256, epochs=4),
@@ -268,30 +268,30 @@ def test_the_residual_wrench_term_pulls_the_policys_mean_wrench_towards_zero(tra
         LossConfig(residual_wrench_coeff=-1.0)
 
 
-def test_the_wrench_term_reads_the_losss_own_actor_forward(monkeypatch, trained):
+def test_the_residual_terms_read_the_losss_own_actor_forward(monkeypatch, trained):
     from posetriplet.imitator import ppo as ppo_module
     from posetriplet.imitator.ppo import LossConfig
 
-    # The term's gradient comes from the policy means the PPO loss already computed: the actor
-    # runs once per minibatch, and the term equals a second forward's (the fallback) on them.
+    # The terms' gradient comes from the policy means the PPO loss already computed: the actor
+    # runs once per minibatch, and each term equals a second forward's (the fallback) on them.
     _, path = trained
     seen = {"hooked": [], "recomputed": 0}
     wrench_of = ppo_module.wrench_penalty_of
-    penalty = ppo_module.residual_wrench_penalty
+    mean_action = ppo_module._mean_action
 
     def recorded(loc):
         value = wrench_of(loc)
-        seen["hooked"].append(float(value))
+        seen["hooked"].append(float(value.detach()))
         return value
 
     def recomputed(model, observation):
         seen["recomputed"] += 1
-        return penalty(model, observation)
+        return mean_action(model, observation)
 
     monkeypatch.setattr(ppo_module, "wrench_penalty_of", recorded)
-    monkeypatch.setattr(ppo_module, "residual_wrench_penalty", recomputed)
+    monkeypatch.setattr(ppo_module, "_mean_action", recomputed)
     config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=1024),
-                                 loss=LossConfig(residual_wrench_coeff=1.0))
+                                 loss=LossConfig(residual_wrench_coeff=1.0, residual_joint_coeff=1.0))
     result = train_ppo(make_env, config, seed=0, init=path, progress=False)
     assert seen["hooked"] and seen["recomputed"] == 0
     assert not result.model.actor_net._forward_hooks  # removed after the update
@@ -301,4 +301,42 @@ def test_the_wrench_term_reads_the_losss_own_actor_forward(monkeypatch, trained)
     loc = means.take()
     means.remove()
     assert loc is not None and means.take() is None
-    assert torch.allclose(wrench_of(loc), penalty(result.model, obs))
+    assert torch.allclose(wrench_of(loc), ppo_module.residual_wrench_penalty(result.model, obs))
+
+
+def test_the_joint_and_wrench_terms_weigh_their_own_action_dimensions():
+    from posetriplet.imitator.ppo import joint_penalty_of, wrench_penalty_of
+    from posetriplet.imitator.task import NUM_ROOT_ACTIONS
+
+    joints, wrench = torch.full((4, 29), 0.5), torch.full((4, NUM_ROOT_ACTIONS), -2.0)
+    wrench[:, 0] = 0.0
+    loc = torch.cat([joints, wrench], -1)
+    assert float(joint_penalty_of(loc)) == pytest.approx(0.25)
+    assert float(wrench_penalty_of(loc)) == pytest.approx(4.0 * (NUM_ROOT_ACTIONS - 1) / NUM_ROOT_ACTIONS)
+    # An action of the wrench alone (the point mass's two dimensions) has no joints to pull.
+    assert float(joint_penalty_of(torch.ones(3, 2))) == 0.0
+
+
+def test_the_residual_joint_term_pulls_the_policys_mean_joints_towards_zero(tmp_path):
+    from posetriplet.imitator.ppo import LossConfig, residual_joint_penalty
+
+    # The padded point mass steers with its two "joints"; its six "wrench" dimensions do nothing.
+    def padded(num_envs, seed):
+        return PaddedPointMassEnv(num_envs, seed)
+
+    path = tmp_path / "policy.pt"
+    train_ppo(padded, CONFIG, seed=0, checkpoint_path=path, progress=False, run_config=RUN_CONFIG)
+    obs = padded(256, 5).reset()["observation"]
+    runs = {}
+    for coeff in (0.0, 30.0):
+        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=2048),
+                                     loss=LossConfig(residual_joint_coeff=coeff))
+        runs[coeff] = train_ppo(padded, config, seed=0, init=path, progress=False)
+    with torch.no_grad():
+        plain, pulled = (float(residual_joint_penalty(runs[c].model, obs)) for c in (0.0, 30.0))
+    assert pulled < 0.7 * plain, (plain, pulled)
+    new = 2048 // (16 * 32)
+    assert all(h["loss_residual_joint"] > 0 for h in runs[30.0].history[-new:])
+    assert "loss_residual_joint" not in runs[0.0].history[-1]
+    with pytest.raises(InputError, match="residual_joint_coeff"):
+        LossConfig(residual_joint_coeff=-1.0)
