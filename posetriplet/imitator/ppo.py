@@ -49,6 +49,7 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torch import nn
+from torch.optim.swa_utils import AveragedModel
 from torchrl._utils import timeit
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.envs import Compose, EnvBase, ObservationNorm, RewardSum, StepCounter, TransformedEnv
@@ -410,6 +411,10 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
     collection_threads = torch.get_num_threads()
     update_threads = config.update_threads if config.update_threads > 0 and not remote else 0
     actor_means = None
+    # Stochastic weight averaging over the last batches of the planned run (equal weights).
+    average_from = batches - int(round(config.optim.weight_averaging * batches)) if config.optim.weight_averaging > 0 \
+        else None
+    averaged = None
     try:
         for index, batch in enumerate(collector):
             collect_seconds = time.perf_counter() - last
@@ -505,6 +510,10 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                 if isinstance(value, float) and name not in ("episode_return", "episode_length",
                                                              "terminated_share") and not math.isfinite(value):
                     raise FloatingPointError(f"PPO diverged: {name} is {value} at batch {index}")
+            if average_from is not None and index >= average_from:
+                averaged = averaged or AveragedModel(model, use_buffers=False)
+                averaged.update_parameters(model)
+                record["averaged_batches"] = int(averaged.n_averaged)
             history.append(record)
             if log is not None:
                 log(record)
@@ -525,6 +534,10 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             hook.remove()
         if actor_means is not None:  # an update that raised
             actor_means.remove()
+    if averaged is not None:  # the averaged networks, the last observation statistics
+        with torch.no_grad():
+            for live, mean in zip(model.parameters(), averaged.module.parameters()):
+                live.copy_(mean)
     elapsed = time.perf_counter() - started
     ppo_seconds = sum(totals.values())
     timing = dict(totals, total=elapsed, frames=frames,

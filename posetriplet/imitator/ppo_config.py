@@ -152,6 +152,15 @@ class OptimConfig:
     critic_warmup_batches: int = 0
     """First batches of a run in which only the critic learns (the actor's learning rate is 0):
     a cloned or warm-started actor is not pushed around by advantages of an untrained critic."""
+    weight_averaging: float = 0.0
+    """Share of a run's planned batches, the last ones, whose networks (after each batch's
+    update) are averaged with equal weights (stochastic weight averaging,
+    ``torch.optim.swa_utils.AveragedModel``) into the weights the run returns and saves; the
+    observation statistics stay the last ones. 0 (the default): the last weights."""
+
+    def __post_init__(self):
+        if not 0.0 <= self.weight_averaging < 1.0:
+            raise InputError("ppo.optim.weight_averaging", f"must be in [0, 1), got {self.weight_averaging!r}")
 
 
 @dataclass(frozen=True)

@@ -340,3 +340,27 @@ def test_the_residual_joint_term_pulls_the_policys_mean_joints_towards_zero(tmp_
     assert "loss_residual_joint" not in runs[0.0].history[-1]
     with pytest.raises(InputError, match="residual_joint_coeff"):
         LossConfig(residual_joint_coeff=-1.0)
+
+
+def test_weight_averaging_returns_the_mean_of_the_last_batches_weights(tmp_path):
+    # Averaging does not change the training itself: the runs stopped after 5-8 batches are the
+    # averaged run's own last four weights, and it returns (and saves) their mean.
+    def run(batches, share=0.0, path=None):
+        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=batches * 16 * 32),
+                                     optim=dataclasses.replace(CONFIG.optim, weight_averaging=share))
+        return train_ppo(make_env, config, seed=0, progress=False, checkpoint_path=path)
+
+    lasts = [run(n).model for n in (5, 6, 7, 8)]
+    averaged = run(8, 0.5, tmp_path / "policy.pt")
+    assert [h.get("averaged_batches") for h in averaged.history] == [None] * 4 + [1, 2, 3, 4]
+    for name, value in averaged.model.named_parameters():
+        expected = torch.stack([dict(m.named_parameters())[name] for m in lasts]).mean(0)
+        torch.testing.assert_close(value, expected, rtol=1e-5, atol=1e-6)
+        assert not torch.equal(value, dict(lasts[-1].named_parameters())[name])
+    # The observation statistics are the last run's, and the checkpoint holds the averaged weights.
+    assert torch.equal(averaged.model.observation_norm.loc, lasts[-1].observation_norm.loc)
+    saved = load_checkpoint(tmp_path / "policy.pt").model
+    for name, value in saved.named_parameters():
+        assert torch.equal(value, dict(averaged.model.named_parameters())[name])
+    with pytest.raises(InputError, match="weight_averaging"):
+        OptimConfig(weight_averaging=1.0)
