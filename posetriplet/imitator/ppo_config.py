@@ -156,7 +156,9 @@ class OptimConfig:
     """Share of a run's planned batches, the last ones, whose networks (after each batch's
     update) are averaged with equal weights (stochastic weight averaging,
     ``torch.optim.swa_utils.AveragedModel``) into the weights the run returns and saves; the
-    observation statistics stay the last ones. 0 (the default): the last weights."""
+    observation statistics stay the last ones. The planned batches are the frame budget's; a run
+    that its wall-clock budget stops before the averaged ones returns its last weights. 0 (the
+    default): the last weights."""
 
     def __post_init__(self):
         if not 0.0 <= self.weight_averaging < 1.0:
