@@ -401,6 +401,43 @@ class Humanoid:
             out[i] = d.site_xpos[self.site_ids]
         return out.reshape(qpos.shape[:-1] + (J, 3))
 
+    @cached_property
+    def _body_geoms(self) -> np.ndarray:
+        """Ids of the geoms that collide with the floor (every geom but the floor)."""
+        m = self.model
+        ids = np.array([g for g in range(m.ngeom) if m.geom_contype[g] & m.geom_conaffinity[m.geom("floor").id]
+                        and g != m.geom("floor").id])
+        known = {int(t) for t in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                  mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                  mujoco.mjtGeom.mjGEOM_ELLIPSOID)}
+        for g in ids:
+            if int(m.geom_type[g]) not in known:
+                raise ValueError(f"geom {m.geom(g).name!r}: floor clearance of type {m.geom_type[g]} is not implemented")
+        return ids
+
+    def floor_clearance(self, qpos: np.ndarray) -> np.ndarray:
+        """Height (m) of the body's lowest point above the floor (negative: into it) for
+        ``qpos`` ``(..., nq)``: the lowest point of each colliding geom, exactly, from its pose."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        flat = qpos.reshape(-1, self.nq)
+        m, d, ids = self.model, self._data, self._body_geoms
+        kind, size = m.geom_type[ids].astype(int), m.geom_size[ids]
+        out = np.empty(len(flat))
+        for i, q in enumerate(flat):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(self.model, d)
+            up = d.geom_xmat[ids].reshape(-1, 3, 3)[:, 2, :]  # world z in each geom's frame
+            centre = d.geom_xpos[ids, 2]
+            reach = np.select(
+                [kind == int(mujoco.mjtGeom.mjGEOM_SPHERE), kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+                 kind == int(mujoco.mjtGeom.mjGEOM_BOX), kind == int(mujoco.mjtGeom.mjGEOM_CYLINDER)],
+                [size[:, 0], size[:, 0] + np.abs(up[:, 2]) * size[:, 1],
+                 (np.abs(up) * size).sum(1),
+                 np.abs(up[:, 2]) * size[:, 1] + size[:, 0] * np.sqrt(np.clip(1 - up[:, 2] ** 2, 0, 1))],
+                default=np.sqrt(((up * size) ** 2).sum(1)))  # ellipsoid
+            out[i] = float((centre - reach).min())
+        return out.reshape(qpos.shape[:-1]) - float(m.geom_pos[m.geom("floor").id, 2])
+
     def velocity(self, qpos: np.ndarray, fps: float) -> np.ndarray:
         """``qvel`` ``(T, nv)`` of a ``qpos`` sequence by central finite differences."""
         qpos = np.asarray(qpos, dtype=np.float64)

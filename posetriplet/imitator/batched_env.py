@@ -223,10 +223,9 @@ class BatchedImitationEnv(EnvBase):
         """Put envs ``ids`` in the reference state of their current (seq, frame)."""
         if len(ids) == 0:
             return
-        qpos, qvel = self.task.reference_state(self.seq[ids], self.frame[ids],
-                                               self.rng if noise else None)
+        qpos, qvel, previous = self.task.start_state(self.seq[ids], self.frame[ids], self.rng if noise else None)
         self.physics.set_state(ids, qpos, qvel, qpos[:, 7:])
-        self.prev_joints[ids] = self.task.previous_joints(self.seq[ids], self.frame[ids])
+        self.prev_joints[ids] = previous
 
     def _new_episode(self, ids: np.ndarray):
         if self.round0:

@@ -80,7 +80,7 @@ class ImitationDMTask(base.Task):
                 d.site_xpos[self.humanoid.site_ids][None].copy())
 
     def _init_from_reference(self, physics, noise: bool):
-        qpos, qvel = self.task.reference_state(self.seq, self.frame, self.rng if noise else None)
+        qpos, qvel, previous = self.task.start_state(self.seq, self.frame, self.rng if noise else None)
         mj = physics.model.ptr, physics.data.ptr
         import mujoco
 
@@ -90,7 +90,7 @@ class ImitationDMTask(base.Task):
         physics.data.ctrl[:] = qpos[0, 7:]
         physics.data.xfrc_applied[:] = 0.0
         mujoco.mj_forward(*mj)
-        self.prev_joints = self.task.previous_joints(self.seq, self.frame)
+        self.prev_joints = previous
 
     # -- dm_control Task API -------------------------------------------------------------
     def action_spec(self, physics):

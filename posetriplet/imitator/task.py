@@ -238,6 +238,20 @@ class ImitationTask:
                                   self.lo, self.hi)
         return qpos, qvel
 
+    def start_state(self, seq, frame, rng: np.random.Generator | None = None):
+        """``qpos``, ``qvel`` an episode starts in (or a fail-safe reset resumes in) and the world
+        joints one control step before: :meth:`reference_state` and :meth:`previous_joints`,
+        moved vertically together onto the floor where ``env.start_on_floor`` asks for it."""
+        qpos, qvel = self.reference_state(seq, frame, rng)
+        previous = self.previous_joints(seq, frame)
+        if self.env.start_on_floor > 0:
+            clearance = self.humanoid.floor_clearance(qpos)
+            shift = np.where(clearance < self.env.start_on_floor, -clearance, 0.0)
+            qpos[:, 2] += shift
+            previous = previous.copy()
+            previous[..., 2] += shift[:, None]
+        return qpos, qvel, previous
+
     def previous_joints(self, seq, frame):
         """World joints one control step before ``frame`` (for the foot-velocity term)."""
         i = self.bank.index(seq, frame)

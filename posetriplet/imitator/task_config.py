@@ -93,6 +93,13 @@ class EnvConfig:
     from, at the same frame budget; rollouts play the clips as given."""
     init_noise: float = 0.0
     """Std (rad) of noise added to the hinge angles at reference state initialisation (train)."""
+    start_on_floor: float = 0.0
+    """Episode starts and fail-safe resets put the body on the floor: a reference state whose
+    lowest point is less than this height (m) above the floor is lowered onto it, one that
+    penetrates the floor is lifted out of it (:meth:`~.task.ImitationTask.start_state`). A
+    level sole over a toe the mocap stands on, or a clip that begins in mid-step, otherwise
+    starts the simulation in the air and drops it (docs/imitator.md, "Starting on the floor").
+    0: the reference state as it is."""
     max_joint_speed: float = 100.0
     """A simulation whose joints move faster than this (m/s) counts as diverged."""
     base_controller: bool = False
@@ -385,5 +392,7 @@ class ImitatorConfig:
                                      f"{self.env.control_fps:g} needs {1 / self.env.control_fps:.6g} s")
         if self.env.substeps < 1:
             raise InputError(source, "env.substeps must be at least 1")
+        if not self.env.start_on_floor >= 0:
+            raise InputError(source, f"env.start_on_floor must be zero or positive (m), got {self.env.start_on_floor!r}")
 
 

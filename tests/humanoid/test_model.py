@@ -100,3 +100,31 @@ def test_friction_cone_and_impratio_reach_the_model():
         HumanoidConfig(friction_cone="round")
     with pytest.raises(InputError, match="impratio"):
         HumanoidConfig(impratio=0.0)
+
+
+def test_floor_clearance_is_mujocos_own_distance_to_the_floor(humanoid, demo):
+    from posetriplet.humanoid.retarget import reference_from_joints
+
+    # Against MuJoCo's collision distance of every geom to the floor plane, on retargeted clips'
+    # states (crawl's knees and hands in the floor, the walk's feet above it) and on a standing
+    # body lifted, sunk and tumbled.
+    refs = [reference_from_joints(*demo[n], humanoid, 30.0, n) for n in ("walk", "crawl", "backflip")]
+    m = humanoid.model
+    d = mujoco.MjData(m)
+    floor = m.geom("floor").id
+    fromto = np.zeros(6)
+    standing = humanoid.standing_qpos()
+    tumbled = standing.copy()
+    tumbled[3:7] = [np.cos(0.6), np.sin(0.6), 0.0, 0.0]  # rolled 69 degrees about x
+    states = [r.qpos[::5] for r in refs] + [standing[None] + [[0, 0, dz] + [0] * (humanoid.nq - 3)]
+                                             for dz in (0.1, -0.03)] + [tumbled[None]]
+    qpos = np.concatenate(states)
+    clearance = humanoid.floor_clearance(qpos)
+    assert clearance.shape == (len(qpos),)
+    for q, c in zip(qpos, clearance):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        expected = min(mujoco.mj_geomDistance(m, d, g, floor, 10.0, fromto) for g in range(m.ngeom) if g != floor)
+        assert c == pytest.approx(expected, abs=1e-9)
+    assert humanoid.floor_clearance(standing) == pytest.approx(0.0, abs=1e-9)  # the soles on the floor
+    assert clearance[-3:-1] == pytest.approx([0.1, -0.03], abs=1e-9)

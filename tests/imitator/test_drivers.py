@@ -79,3 +79,23 @@ def test_drivers_agree_with_implicit_yaw_damping(refs, config, humanoid):
         if ts.last():
             break
         td = out
+
+
+def test_drivers_start_on_the_floor_alike(refs, config, humanoid):
+    """With ``env.start_on_floor`` both drivers start the walk (which begins 5 mm above the
+    floor) with the body's lowest point on it, and step alike from there."""
+    import dataclasses
+
+    config = dataclasses.replace(config, env=dataclasses.replace(config.env, start_on_floor=0.03))
+    batched = BatchedImitationEnv(refs[:1], config, 1, seed=0, mode="rollout", humanoid=humanoid)
+    dm = make_dmc_env(refs[:1], config, seed=0, mode="rollout", humanoid=humanoid)
+    td, ts = batched.reset(), dm.reset()
+    assert humanoid.floor_clearance(refs[0].qpos[0]) > 0.003
+    assert humanoid.floor_clearance(dm.physics.data.qpos) == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(td["observation"][0].numpy(), ts.observation["observation"], atol=1e-5)
+    for step in range(10):
+        action = np.zeros(batched.action_size, dtype=np.float32)
+        out = batched.step(td.set("action", torch.from_numpy(action[None])))["next"]
+        ts = dm.step(action.astype(np.float64))
+        np.testing.assert_allclose(out["observation"][0].numpy(), ts.observation["observation"], atol=1e-5)
+        td = out

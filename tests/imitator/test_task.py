@@ -448,3 +448,32 @@ def test_with_root_damping_damps_the_roots_rotation_only(humanoid):
         "<mujoco><worldbody><body><joint type='hinge'/><geom size='.1'/></body></worldbody></mujoco>")
     with pytest.raises(InputError, match="not a free root joint"):
         with_root_damping(hinge_only, 1.0)
+
+
+def test_start_state_puts_the_body_on_the_floor(humanoid, config, refs, monkeypatch):
+    # A reference floating a little above the floor starts on it, one in the floor starts out of
+    # it, one higher up (a flight) starts where it is; the previous joints move with the body.
+    bank = ReferenceBank(refs, humanoid, 30.0)
+    on = dataclasses.replace(config, env=dataclasses.replace(config.env, start_on_floor=0.03))
+    plain, grounded = ImitationTask(humanoid, config, bank), ImitationTask(humanoid, on, bank)
+    seq, frame = np.zeros(3, dtype=int), np.full(3, 4)
+    qpos, qvel = plain.reference_state(seq, frame)
+    lift = np.array([0.02, -0.05, 0.08]) - humanoid.floor_clearance(qpos[0])  # 2 cm up, 5 cm in, 8 cm up
+    raised = qpos.copy()
+    raised[:, 2] += lift
+    monkeypatch.setattr(grounded, "reference_state", lambda s, f, rng=None: (raised.copy(), qvel.copy()))
+    start, start_vel, previous = grounded.start_state(seq, frame)
+    assert humanoid.floor_clearance(start) == pytest.approx([0.0, 0.0, 0.08], abs=1e-9)
+    np.testing.assert_array_equal(start_vel, qvel)
+    moved = start[:, 2] - raised[:, 2]
+    assert moved == pytest.approx([-0.02, 0.05, 0.0], abs=1e-9)
+    np.testing.assert_allclose(previous - plain.previous_joints(seq, frame),
+                               np.broadcast_to(np.stack([0 * moved, 0 * moved, moved], -1)[:, None], previous.shape),
+                               atol=1e-12)
+    # Off (the default): the reference state and previous joints as they are.
+    q0, v0, p0 = plain.start_state(seq, frame)
+    np.testing.assert_array_equal(q0, qpos)
+    np.testing.assert_array_equal(p0, plain.previous_joints(seq, frame))
+    with pytest.raises(InputError, match="start_on_floor"):
+        ImitationTask(humanoid, dataclasses.replace(config, env=dataclasses.replace(config.env, start_on_floor=-0.1)),
+                      bank)
