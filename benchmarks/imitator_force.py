@@ -45,6 +45,8 @@ def main():
     parser.add_argument("--controller", default="{}", help="JSON of further imitator.controller (ControllerConfig) fields")
     parser.add_argument("--humanoid", default="{}", help="JSON of further imitator.humanoid (HumanoidConfig) fields, "
                                                           "e.g. '{\"damping_ratio\": 0.2}'")
+    parser.add_argument("--env", default="{}", help="JSON of further imitator.env (EnvConfig) fields, "
+                                                     "e.g. '{\"start_on_floor\": 0.03}'")
     args = parser.parse_args()
     humanoid_fields = json.loads(args.humanoid)
     torch.set_num_threads(1)
@@ -55,7 +57,8 @@ def main():
     for legs, kp, cap, fraction in [(s, k, c, f) for s in args.leg_support for k in args.kp_scales
                                     for c in args.caps for f in args.gravity_fractions]:
         base = ImitatorConfig()
-        config = dataclasses.replace(base, env=dataclasses.replace(base.env, root_force_scale=cap),
+        config = dataclasses.replace(base, env=dataclasses.replace(base.env, root_force_scale=cap,
+                                                                   **json.loads(args.env)),
                                      humanoid=dataclasses.replace(base.humanoid, kp_scale=kp,
                                                                   **humanoid_fields))
         humanoid = Humanoid.from_motion([j for j, _ in every.values()], config.humanoid)
@@ -72,7 +75,7 @@ def main():
         s = rolled.summary
         force = rolled.motion.frames["residual_wrench"][:, :3] / weight
         torque = rolled.motion.frames["residual_wrench"][:, 3:] / weight
-        run = {"leg_support": legs, "kp_scale": kp, "humanoid": humanoid_fields, "cap_bw": cap, "gravity_fraction": fraction,
+        run = {"leg_support": legs, "kp_scale": kp, "humanoid": humanoid_fields, "env": json.loads(args.env), "cap_bw": cap, "gravity_fraction": fraction,
                "tracking_mpjpe_mm": 1000 * s["tracking_mpjpe"],
                "tracking_p1_root_relative_mm": 1000 * s["tracking_mpjpe_root_relative"],
                "zero_termination_share": s["zero_termination_share"],
