@@ -429,9 +429,9 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
             flat = batch.reshape(-1)
             sums = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0,
                     "kl_approx": 0.0, "clip_fraction": 0.0}
-            residual_terms = {name: coeff for name, coeff in (
-                ("loss_residual_wrench", config.loss.residual_wrench_coeff),
-                ("loss_residual_joint", config.loss.residual_joint_coeff)) if coeff > 0}
+            residual_terms = {name: (coeff, penalty) for name, coeff, penalty in (
+                ("loss_residual_wrench", config.loss.residual_wrench_coeff, wrench_penalty_of),
+                ("loss_residual_joint", config.loss.residual_joint_coeff, joint_penalty_of)) if coeff > 0}
             sums.update({name: 0.0 for name in residual_terms})
             steps = 0
             with timeit(_TIMERS["update"]):
@@ -458,9 +458,8 @@ def _train(make_env, config, seed, device, init, checkpoint_path, run_config, pr
                         loc = actor_means.take()
                         if loc is None:  # fallback: the loss ran the actor other than once
                             loc = _mean_action(model, minibatch["observation"])
-                        for name, coeff in residual_terms.items():
-                            penalty = wrench_penalty_of(loc) if name == "loss_residual_wrench" else joint_penalty_of(loc)
-                            out[name] = coeff * penalty
+                        for name, (coeff, penalty) in residual_terms.items():
+                            out[name] = coeff * penalty(loc)
                             total = total + out[name]
                     optimizer.zero_grad(set_to_none=True)
                     total.backward()

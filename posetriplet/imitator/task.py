@@ -248,8 +248,7 @@ class ImitationTask:
             clearance = self.humanoid.floor_clearance(qpos)
             shift = np.where(clearance < self.env.start_on_floor, -clearance, 0.0)
             qpos[:, 2] += shift
-            previous = previous.copy()
-            previous[..., 2] += shift[:, None]
+            previous[..., 2] += shift[:, None]  # (previous_joints returns a new array)
         return qpos, qvel, previous
 
     def previous_joints(self, seq, frame):

@@ -246,20 +246,28 @@ def test_update_threads_apply_to_the_update_only(monkeypatch):
     assert torch.get_num_threads() == before
 
 
+def _pull(make, path, field, penalty):
+    """``penalty`` of the policy warm-started from ``path`` and trained 2,048 more frames with the
+    loss term ``field`` at 0 and at 30 (on observations of ``make``), and the two runs."""
+    from posetriplet.imitator.ppo import LossConfig
+
+    obs = make(256, 5).reset()["observation"]
+    runs = {}
+    for coeff in (0.0, 30.0):
+        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=2048), loss=LossConfig(**{field: coeff}))
+        runs[coeff] = train_ppo(make, config, seed=0, init=path, progress=False)
+    with torch.no_grad():
+        plain, pulled = (float(penalty(runs[c].model, obs)) for c in (0.0, 30.0))
+    return plain, pulled, runs
+
+
 def test_the_residual_wrench_term_pulls_the_policys_mean_wrench_towards_zero(trained):
     from posetriplet.imitator.ppo import LossConfig, residual_wrench_penalty
 
     # The point mass's two action dimensions fall inside the last NUM_ROOT_ACTIONS (the wrench), so the term
     # weighs the whole action here: steering to the target and the pull towards zero compete.
     _, path = trained
-    obs = make_env(256, 5).reset()["observation"]
-    runs = {}
-    for coeff in (0.0, 30.0):
-        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=2048),
-                                     loss=LossConfig(residual_wrench_coeff=coeff))
-        runs[coeff] = train_ppo(make_env, config, seed=0, init=path, progress=False)
-    with torch.no_grad():
-        plain, pulled = (float(residual_wrench_penalty(runs[c].model, obs)) for c in (0.0, 30.0))
+    plain, pulled, runs = _pull(make_env, path, "residual_wrench_coeff", residual_wrench_penalty)
     assert pulled < 0.7 * plain, (plain, pulled)
     new = 2048 // (16 * 32)  # the batches of this run (the history continues the checkpoint's)
     assert all(h["loss_residual_wrench"] > 0 for h in runs[30.0].history[-new:])
@@ -326,14 +334,7 @@ def test_the_residual_joint_term_pulls_the_policys_mean_joints_towards_zero(tmp_
 
     path = tmp_path / "policy.pt"
     train_ppo(padded, CONFIG, seed=0, checkpoint_path=path, progress=False, run_config=RUN_CONFIG)
-    obs = padded(256, 5).reset()["observation"]
-    runs = {}
-    for coeff in (0.0, 30.0):
-        config = dataclasses.replace(CONFIG, budget=BudgetConfig(total_frames=2048),
-                                     loss=LossConfig(residual_joint_coeff=coeff))
-        runs[coeff] = train_ppo(padded, config, seed=0, init=path, progress=False)
-    with torch.no_grad():
-        plain, pulled = (float(residual_joint_penalty(runs[c].model, obs)) for c in (0.0, 30.0))
+    plain, pulled, runs = _pull(padded, path, "residual_joint_coeff", residual_joint_penalty)
     assert pulled < 0.7 * plain, (plain, pulled)
     new = 2048 // (16 * 32)
     assert all(h["loss_residual_joint"] > 0 for h in runs[30.0].history[-new:])
